@@ -1,0 +1,153 @@
+"""FMI 2.0 Co-Simulation adapter of the Quasi-Min-Max robust MPC (``QMMController``).
+
+Only registers variables and maps FMI calls onto :mod:`scv_qmm`; the controller lives in the core.
+Built by ``build_fmus.py``, which vendors the hardened FMI layer as ``scv_qmm_fmi``.
+
+Sampling semantics
+------------------
+``doStep(t_k, h)`` reads the inputs (measured state, z_ref) as set for t_k, computes the sample
+and publishes the command, which the master holds over [t_k, t_k + h). Run it before the plant in
+a Gauss-Seidel master (controller, then plant) so the command computed from y(t_k) acts over
+[t_k, t_k + h). The communication step must equal the sample time ``Ts``; any other step is
+refused (fmi2Discard with a logged reason). After initialisation, before the first sample, the
+outputs hold the trim command with status ``NOT_STARTED``.
+
+Non-finite measurements are passed to the core, which answers with its documented bounded
+fallback command and status (never NaN); a non-finite z_ref is refused when set.
+"""
+from __future__ import annotations
+
+import math
+
+from pythonfmu.default_experiment import DefaultExperiment
+from scv_qmm_fmi.hardened import HardenedSlave as Fmi2Slave
+from scv_qmm_fmi.hardened import VarSpec
+
+import scv_qmm
+
+_S = scv_qmm.ControllerSettings()
+
+
+def _par(name, start, unit, description, vmin=None, vmax=None, variability="fixed"):
+    return VarSpec(name, "Real", "parameter", variability, start, unit, description, vmin, vmax)
+
+
+def _str(name, start, description, choices):
+    return VarSpec(name, "String", "parameter", "fixed", start, None, description, choices=choices)
+
+
+def _in(name, unit, description, finite):
+    return VarSpec(name, "Real", "input", "continuous", 0.0, unit, description, finite=finite)
+
+
+def _out(name, unit, description, kind="Real"):
+    start = {"Real": 0.0, "Integer": 0, "Boolean": False}[kind]
+    var = "continuous" if kind == "Real" else "discrete"
+    return VarSpec(name, kind, "output", var, start, unit if kind == "Real" else None, description)
+
+
+VARIABLES = (
+    _in("z", "m", "measured depth", finite=False),
+    _in("w", "m/s", "measured vertical velocity", finite=False),
+    _in("theta", "rad", "measured pitch angle", finite=False),
+    _in("q", "rad/s", "measured pitch rate", finite=False),
+    _in("z_ref", "m", "commanded depth", finite=True),
+    _in("pi1_in", "1/s2", "scheduling parameter pi1 from the plant (used when scheduling = 'input')", finite=False),
+    _in("pi3_in", "1/s2", "scheduling parameter pi3 from the plant (used when scheduling = 'input')", finite=False),
+    _out("delta_f", "rad", "commanded fin deflection including trim and feed-forward"),
+    _out("delta_c", "rad", "commanded cavitator deflection including trim and feed-forward"),
+    _out("gamma", "1", "QMM performance bound of the last sample"),
+    _out("solve_time", "s", "wall time of the last sample's computation"),
+    _out("status", None, "0 = the applied command is certified for this sample; see docs/controller.md", "Integer"),
+    _out("z_ref_applied", "m", "reference actually used (differs when shaped or governed)"),
+    _out("governed", None, "the reference was shaped or governed at this sample", "Boolean"),
+    _out("pi1", "1/s2", "scheduling parameter pi1 used at this sample"),
+    _out("pi3", "1/s2", "scheduling parameter pi3 used at this sample"),
+    _par("Ts", _S.Ts, "s", "sample time (the communication step must equal it)", 0.0),
+    _par("u_max", _S.u_max, "rad", "absolute input bound |delta| <= u_max (both channels)", 0.0),
+    _par("q1_z", _S.q1[0], "1", "state weight Q1 on z", 0.0),
+    _par("q1_w", _S.q1[1], "1", "state weight Q1 on w", 0.0),
+    _par("q1_theta", _S.q1[2], "1", "state weight Q1 on theta", 0.0),
+    _par("q1_q", _S.q1[3], "1", "state weight Q1 on q", 0.0),
+    _par("r_f", _S.r[0], "1", "input weight R on delta_f", 0.0),
+    _par("r_c", _S.r[1], "1", "input weight R on delta_c", 0.0),
+    _str("polytope", _S.polytope, "vertex set of the LPV model: 'box' (the paper's) or 'hull'",
+         ("box", "hull")),
+    _str("reference", _S.reference, "reference shaping: quintic, rate_limit, governor or raw",
+         ("quintic", "rate_limit", "governor", "raw")),
+    _str("scheduling", _S.scheduling, "where pi1/pi3 come from: 'measured' (own cavity model) or 'input'",
+         ("measured", "input")),
+    _par("Tm", _S.Tm, "s", "manoeuvre time of the quintic reference", 0.0),
+    _par("rate", _S.rate, "m/s", "rate limit of the rate-limited reference", 0.0),
+    _par("V", _S.V, "m/s", "design-model forward speed", 0.0),
+    _par("L", _S.L, "m", "design-model vehicle length", 0.0),
+    _par("R", _S.R, "m", "design-model vehicle radius", 0.0),
+    _par("Rn", _S.Rn, "m", "design-model cavitator radius", 0.0),
+    _par("m", _S.m, "1", "design-model density ratio", 0.0),
+    _par("n", _S.n, "1", "design-model fin effectiveness", 0.0),
+    _par("sigma", _S.sigma, "1", "design-model cavitation number", 0.0),
+    _par("Cx0", _S.Cx0, "1", "design-model cavitator drag coefficient", 0.0),
+    _par("g", _S.g, "m/s2", "design-model gravitational acceleration"),
+)
+
+_SETTING_NAMES = ("Ts", "u_max", "polytope", "reference", "scheduling", "Tm", "rate",
+                  "V", "L", "R", "Rn", "m", "n", "sigma", "Cx0", "g")
+
+
+class QMMController(Fmi2Slave):
+    """Quasi-Min-Max robust MPC on the time-delay LPV model of the supercavitating vehicle."""
+
+    author = "supercav-cosim"
+    description = ("Quasi-Min-Max robust model-predictive controller on the time-delay LPV model "
+                   "(LMIs solved every sample with cvxpy + Clarabel, certified, with fallback)")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.008)
+    VARIABLES = VARIABLES
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._ctl = None
+
+    def _settings(self) -> "scv_qmm.ControllerSettings":
+        values = {name: getattr(self, name) for name in _SETTING_NAMES}
+        values["q1"] = (self.q1_z, self.q1_w, self.q1_theta, self.q1_q)
+        values["r"] = (self.r_f, self.r_c)
+        return scv_qmm.ControllerSettings(**values)
+
+    def on_initialize(self) -> list:
+        try:
+            settings = self._settings()
+            self._ctl = scv_qmm.QMMController(settings)
+        except scv_qmm.SettingsError as exc:
+            return [str(exc)]
+        self._publish_initial()
+        return []
+
+    def _publish_initial(self) -> None:
+        u = self._ctl.initial_command()
+        self.delta_f, self.delta_c = float(u[0]), float(u[1])
+        self.gamma, self.solve_time = 0.0, 0.0
+        self.status = int(scv_qmm.Status.NOT_STARTED)
+        self.z_ref_applied, self.governed = float(self.z_ref), False
+
+    def on_step(self, t: float, h: float):
+        if not math.isclose(h, self.Ts, rel_tol=1e-9, abs_tol=1e-12):
+            return (f"communication step {h} s differs from the sample time Ts = {self.Ts} s; "
+                    f"this controller computes exactly one sample per doStep")
+        pi = (self.pi1_in, self.pi3_in) if self.scheduling == "input" else None
+        r = self._ctl.step(t, x_meas=(self.z, self.w, self.theta, self.q), z_ref=self.z_ref, pi=pi)
+        self.delta_f, self.delta_c = float(r.u[0]), float(r.u[1])
+        self.gamma, self.solve_time, self.status = float(r.gamma), float(r.solve_time), int(r.status)
+        self.z_ref_applied, self.governed = float(r.z_ref_applied), bool(r.governed)
+        self.pi1, self.pi3 = float(r.pi[0]), float(r.pi[1])
+        if r.status != 0:
+            self.report(f"t={t:.3f}: status {int(r.status)} ({scv_qmm.Status(r.status).name}): "
+                        f"fallback command applied")
+        return None
+
+    def core_state(self) -> bytes:
+        return self._ctl.get_state()
+
+    def restore_core_state(self, data: bytes) -> None:
+        if self._ctl is None:
+            self._ctl = scv_qmm.QMMController(self._settings())
+        self._ctl.set_state(data)

@@ -1,0 +1,133 @@
+"""FMI 2.0 Co-Simulation adapter of the supercavitating-vehicle plant (``SupercavPlant``).
+
+Only registers variables and maps FMI calls onto :mod:`scv_plant`; all physics live in the core.
+Built by ``build_fmus.py``, which vendors the hardened FMI layer as ``scv_plant_fmi``.
+
+Semantics
+---------
+* Inputs ``delta_f``, ``delta_c`` are held over each communication step (zero-order hold).
+* Outputs are the state at the end of the step; the planing quantities (F_p, contact, pi1, pi3,
+  h_imm, alpha, Delta) are evaluated at that time with the delayed state at t - tau.
+* The internal step ``dt`` (default 0.5 ms) must divide the communication step; otherwise the
+  core adapts it to h / ceil(h / dt) for that step (see docs/plant.md), never drifting.
+* Non-finite inputs are refused when set (logged, the next doStep answers fmi2Discard);
+  non-physical parameters are reported at fmi2ExitInitializationMode and every doStep is
+  discarded until the instance is reset.
+"""
+from __future__ import annotations
+
+import math
+
+from pythonfmu.default_experiment import DefaultExperiment
+from scv_plant_fmi.hardened import HardenedSlave as Fmi2Slave
+from scv_plant_fmi.hardened import VarSpec
+
+import scv_plant
+
+
+def _par(name, start, unit, description, vmin=None, vmax=None):
+    return VarSpec(name, "Real", "parameter", "fixed", start, unit, description, vmin, vmax)
+
+
+def _out(name, unit, description, kind="Real"):
+    var = "discrete" if kind == "Integer" else "continuous"
+    start = 0 if kind == "Integer" else 0.0
+    return VarSpec(name, kind, "output", var, start, unit if kind == "Real" else None, description)
+
+
+_D = scv_plant.VehicleParams()
+
+VARIABLES = (
+    VarSpec("delta_f", "Real", "input", "continuous", 0.0, "rad", "fin deflection", -math.pi / 2, math.pi / 2),
+    VarSpec("delta_c", "Real", "input", "continuous", 0.0, "rad", "cavitator deflection", -math.pi / 2, math.pi / 2),
+    _out("z", "m", "depth of the cavitator (positive down)"),
+    _out("w", "m/s", "vertical velocity at the nose (positive down)"),
+    _out("theta", "rad", "pitch angle (positive nose-up)"),
+    _out("q", "rad/s", "pitch rate"),
+    _out("F_p", "m/s2", "normalised planing force (force per mass unit m rho pi R^2 L)"),
+    _out("contact", None, "planing contact: -1 top, 0 inside the cavity, +1 bottom", "Integer"),
+    _out("pi1", "1/s2", "LPV scheduling parameter pi1 = V^2 gamma1 / (m L)"),
+    _out("pi3", "1/s2", "LPV scheduling parameter pi3 = pi1 gamma2 / gamma3"),
+    _out("h_imm", "1", "normalised immersion h' of the transom (0 inside the cavity)"),
+    _out("alpha", "rad", "planing angle (0 inside the cavity)"),
+    _out("Delta", "m", "transom offset from the delayed cavity axis z + L theta - z(t - tau)"),
+    _out("Rc", "m", "cavity radius at the planing location (k_Rc applied)"),
+    _out("dRc", "m/s", "cavity contraction rate dRc/dt at the planing location (k_Rc applied)"),
+    _par("k_Rc", 1.0, "1", "cavity-radius scale (0.8 / 1.2 = the paper's -20 % / +20 %)", 0.0),
+    _par("V", _D.V, "m/s", "forward speed (constant)", 0.0),
+    _par("L", _D.L, "m", "vehicle length", 0.0),
+    _par("R", _D.R, "m", "vehicle radius", 0.0),
+    _par("Rn", _D.Rn, "m", "cavitator radius", 0.0),
+    _par("m", _D.m, "1", "vehicle/water density ratio", 0.0),
+    _par("n", _D.n, "1", "fin effectiveness", 0.0),
+    _par("sigma", _D.sigma, "1", "cavitation number", 0.0),
+    _par("Cx0", _D.Cx0, "1", "cavitator drag coefficient at sigma = 0", 0.0),
+    _par("g", _D.g, "m/s2", "gravitational acceleration"),
+    _par("z0", 0.0, "m", "initial depth (pre-history is held at the initial state)"),
+    _par("w0", 0.0, "m/s", "initial vertical velocity"),
+    _par("theta0", 0.0, "rad", "initial pitch angle"),
+    _par("q0", 0.0, "rad/s", "initial pitch rate"),
+    _par("dt", 0.0005, "s", "internal integration step (must divide the communication step)", 0.0),
+    _par("u_limit", 0.0, "rad", "optional actuator limit |delta| <= u_limit; 0 = inputs applied as given", 0.0),
+    VarSpec("cavitator_in_a11", "Boolean", "parameter", "fixed", True, None,
+            "include the cavitator's angle of attack in A(1,1) (false: fins-only variant)"),
+)
+
+
+class SupercavPlant(Fmi2Slave):
+    """Pitch-plane supercavitating vehicle with the delayed planing force (memory effect)."""
+
+    author = "supercav-cosim"
+    description = ("Supercavitating vehicle (Dzielski-Kurdila benchmark) with the planing force's "
+                   "memory effect tau = L/V, fixed-step RK4 with an internal delay buffer")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.008)
+    VARIABLES = VARIABLES
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._sim = None
+
+    def _params(self) -> "scv_plant.VehicleParams":
+        return scv_plant.VehicleParams(
+            g=self.g, m=self.m, n=self.n, Rn=self.Rn, R=self.R, L=self.L, V=self.V,
+            sigma=self.sigma, Cx0=self.Cx0, k_Rc=self.k_Rc,
+            cavitator_in_a11=bool(self.cavitator_in_a11))
+
+    def on_initialize(self) -> list:
+        params = self._params()
+        problems = list(params.problems())
+        if problems:
+            return problems
+        try:
+            self._sim = scv_plant.PlantSimulator(
+                params, x0=(self.z0, self.w0, self.theta0, self.q0), dt=self.dt,
+                u_limit=self.u_limit if self.u_limit > 0.0 else None)
+        except scv_plant.PlantError as exc:
+            return [str(exc)]
+        self._publish()
+        return []
+
+    def on_step(self, t: float, h: float):
+        try:
+            self._sim.step(u=(self.delta_f, self.delta_c), h=h)
+        except scv_plant.PlantError as exc:
+            return str(exc)
+        self._publish()
+        return None
+
+    def _publish(self) -> None:
+        o = self._sim.outputs()
+        self.z, self.w, self.theta, self.q = o.z, o.w, o.theta, o.q
+        self.F_p, self.contact, self.pi1, self.pi3 = o.F_p, int(o.contact), o.pi1, o.pi3
+        self.h_imm, self.alpha, self.Delta, self.Rc, self.dRc = o.h_imm, o.alpha, o.Delta, o.Rc, o.dRc
+
+    def core_state(self) -> bytes:
+        return self._sim.get_state()
+
+    def restore_core_state(self, data: bytes) -> None:
+        if self._sim is None:
+            self._sim = scv_plant.PlantSimulator(
+                self._params(), x0=(self.z0, self.w0, self.theta0, self.q0), dt=self.dt,
+                u_limit=self.u_limit if self.u_limit > 0.0 else None)
+        self._sim.set_state(data)
+        self._publish()

@@ -1,0 +1,32 @@
+"""Helpers for tests that must run FMU code in a fresh interpreter."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_python(code: str, *args: str, timeout: float = 600, cwd: Path | None = None,
+               env: dict | None = None) -> subprocess.CompletedProcess:
+    """Run ``code`` in a fresh interpreter (with the repo on sys.path); return the process."""
+    full_env = dict(os.environ)
+    full_env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in [full_env.get("PYTHONPATH")] if p])
+    if env:
+        full_env.update(env)
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(code), *args],
+                          capture_output=True, text=True, timeout=timeout, cwd=cwd or ROOT,
+                          env=full_env)
+
+
+def run_json(code: str, *args: str, **kw):
+    """Run ``code`` (which prints one JSON document last) in a fresh interpreter; parse it."""
+    proc = run_python(code, *args, **kw)
+    if proc.returncode != 0:
+        raise AssertionError(f"subprocess failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
+    lines = [ln for ln in proc.stdout.splitlines() if ln.strip()]
+    return json.loads(lines[-1])
