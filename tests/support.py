@@ -15,7 +15,7 @@ def run_python(code: str, *args: str, timeout: float = 600, cwd: Path | None = N
                env: dict | None = None) -> subprocess.CompletedProcess:
     """Run ``code`` in a fresh interpreter (with the repo on sys.path); return the process."""
     full_env = dict(os.environ)
-    full_env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in [full_env.get("PYTHONPATH")] if p])
+    full_env["PYTHONPATH"] = os.pathsep.join([str(ROOT), str(ROOT / "tests")] + [p for p in [full_env.get("PYTHONPATH")] if p])
     if env:
         full_env.update(env)
     return subprocess.run([sys.executable, "-c", textwrap.dedent(code), *args],
