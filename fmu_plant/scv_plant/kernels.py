@@ -1,0 +1,211 @@
+"""Optimised RK4 paths (same scheme as :func:`scv_plant.integrator.rk4_step`).
+
+Inside the cavity (``F_p = 0``) the plant is linear time invariant with a constant input term:
+``dx/dt = A4 x + c``, ``c = [0, cw, 0, cq]``.  RK4 applied to it is a fixed linear map of
+``v = [x, cw, cq]``, and so are all its stage states and knot derivatives.  :class:`LinearChunk`
+precomputes those maps for ``m`` substeps of ``dt`` by running RK4 on the identity matrix, so a
+chunk costs one small matrix-vector product.  It is *RK4 itself* (not ``expm``), so it is equal
+to the stage-by-stage scheme up to rounding, and it is used only after checking that no stage
+state and no knot of the chunk is within :data:`CONTACT_MARGIN` of the cavity wall.  Otherwise
+the chunk continues, from the first substep that touches, with :func:`contact_loop`, plain-float
+RK4 with the full planing force.
+
+References
+----------
+.. [1] J. Dzielski and A. Kurdila, "A benchmark control problem for supercavitating vehicles and
+   an initial investigation of solutions", Journal of Vibration and Control 9 (2003) 791-804.
+.. [2] B. Vanek, J. Bokor, G. Balas and R. Arndt, "Longitudinal motion control of a high-speed
+   supercavitation vehicle", Journal of Vibration and Control 13 (2007) 159-184.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Sequence
+
+import numpy as np
+
+from .history import UniformWindow
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .dynamics import PlantConstants
+
+__all__ = ["CONTACT_MARGIN", "LinearChunk", "contact_loop"]
+
+CONTACT_MARGIN = 1e-9
+"""[m] A chunk takes the linear path only if every stage has ``|Delta| < Rc - R - margin``, so
+rounding differences between the two paths can never flip a contact decision."""
+
+
+class LinearChunk:
+    """RK4 of the contact-free dynamics over ``m`` substeps of ``dt`` as one linear map.
+
+    Parameters
+    ----------
+    k : PlantConstants
+    m : int
+        Substeps in the chunk, ``1 <= m <= floor(tau/dt)``.
+    dt : float
+        Substep [s].
+    tau : float
+        Delay [s] (for the uniform-history weights, see :class:`UniformWindow`).
+
+    Attributes
+    ----------
+    G : numpy.ndarray, shape (4m + 3(m+1) + 4m+1, 6)
+        Rows: knot states 1..m (4 each), knot derivatives of (z, w, theta) at 0..m (3 each),
+        ``z + L theta`` of the 4 stage states of each substep and of the last knot.
+    stage_time : numpy.ndarray of int, shape (4m+1,)
+        Index ``j`` of the stage's time ``t0 + j dt/2`` for each screening row.
+    window : UniformWindow
+        Delayed-value weights on a uniform history; ``Wz`` (4m+1, 3 nw) maps the window to the
+        delayed ``z`` of each screening row.
+    """
+
+    def __init__(self, k: "PlantConstants", m: int, dt: float, tau: float) -> None:
+        At = np.zeros((6, 6))
+        At[:4, :4] = k.A4
+        At[1, 4] = At[3, 5] = 1.0
+        S = np.eye(6)
+        X, D, W = [], [], []
+        half = 0.5 * dt
+
+        def dl(s: np.ndarray) -> np.ndarray:
+            return s[0] + k.L * s[2]
+
+        for _ in range(m):
+            k1 = At @ S
+            D.append(k1[:3])
+            s2 = S + half * k1
+            k2 = At @ s2
+            s3 = S + half * k2
+            k3 = At @ s3
+            s4 = S + dt * k3
+            k4 = At @ s4
+            W.extend([dl(S), dl(s2), dl(s3), dl(s4)])
+            S = S + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            X.append(S[:4])
+        D.append((At @ S)[:3])
+        W.append(dl(S))
+        self.m, self.dt = m, dt
+        self.G = np.vstack(X + D + [np.array(W)])
+        self.n_x, self.n_d = 4 * m, 3 * (m + 1)
+        j = np.arange(m)[:, None] * 2 + np.array([0, 1, 1, 2])[None, :]
+        self.stage_time = np.append(j.ravel(), 2 * m)
+        self.window = UniformWindow(m, dt, tau)
+        self.Wz = np.ascontiguousarray(self.window.W[self.stage_time])
+
+    def run(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Apply the map to ``v = [z, w, theta, q, cw, cq]``.
+
+        Returns
+        -------
+        X : numpy.ndarray, shape (m, 4)
+            Knot states 1..m.
+        D : numpy.ndarray, shape (m+1, 3)
+            ``d(z, w, theta)/dt`` at knots 0..m (contact-free).
+        S : numpy.ndarray, shape (4m+1,)
+            ``z + L theta`` at every stage state and at the last knot.
+        """
+        out = self.G @ v
+        a, b = self.n_x, self.n_x + self.n_d
+        return out[:a].reshape(self.m, 4), out[a:b].reshape(self.m + 1, 3), out[b:]
+
+
+def contact_loop(k: "PlantConstants", x: Sequence[float], dt: float, cw: float, cq: float,
+                 delayed: np.ndarray) -> tuple[list[tuple[float, float, float, float]],
+                                               list[tuple[float, float, float]]]:
+    """Plain-float RK4 with the full planing force over ``(len(delayed) - 1)//2`` substeps.
+
+    The planing force of :func:`scv_plant.planing.planing` is inlined: same force, with
+    ``gamma1`` rewritten in ``a = |Delta|`` (``h' + R' = a/R``, ``R'/(h'+R') = (Rc-R)/a``) and
+    the delayed part of the planing angle, ``(w(t-tau) -+ dRc)/V - theta(t-tau)``, precomputed.
+
+    Parameters
+    ----------
+    k : PlantConstants
+    x : sequence of float, shape (4,)
+        State ``[z, w, theta, q]`` at the start knot.
+    dt : float
+        Substep [s].
+    cw, cq : float
+        Constant accelerations ``M^-1 (B u + F_grav)`` [m/s^2, rad/s^2].
+    delayed : numpy.ndarray, shape (2m+1, 3)
+        Delayed ``[z, w, theta]`` at the stage times ``t0 + j dt/2 - tau``, ``j = 0..2m``.
+
+    Returns
+    -------
+    X : list of tuple, length m
+        Knot states 1..m.
+    D : list of tuple, length m+1
+        ``d(z, w, theta)/dt`` at knots 0..m.
+    """
+    L, V, gap, mK = k.L, k.V, k.gap, -k.K
+    # with a = |Delta| in contact: h' + R' = a/R, so gamma1 = (a + c1)/(2a + c2) (1 - gap^2/a^2)
+    R = k.gap / k.R_rel
+    mgap, c1, c2, g2 = -gap, R - gap, R - 2.0 * gap, gap * gap
+    a11, a12, a21, a22 = k.a
+    e1, e2 = k.e1, k.e2
+    zd = delayed[:, 0].tolist()
+    ab = ((delayed[:, 1] - k.dRc) * k.inv_V - delayed[:, 2]).tolist()
+    at = ((delayed[:, 1] + k.dRc) * k.inv_V - delayed[:, 2]).tolist()
+    z, w, th, q = x
+    half, sixth = 0.5 * dt, dt / 6.0
+    d = z + L * th - zd[0]
+    if d > gap:
+        f = mK * (d + c1) / (d + d + c2) * (1.0 - g2 / (d * d)) * (th + ab[0])
+    elif d < mgap:
+        f = mK * (c1 - d) / (c2 - d - d) * (1.0 - g2 / (d * d)) * (th + at[0])
+    else:
+        f = 0.0
+    dz, dw, dq = w - V * th, a11 * w + a12 * q + cw + e1 * f, a21 * w + a22 * q + cq + e2 * f
+    X: list[tuple[float, float, float, float]] = []
+    D: list[tuple[float, float, float]] = [(dz, dw, q)]
+    for j in range(1, len(zd) - 1, 2):
+        z2, w2, t2, q2 = z + half * dz, w + half * dw, th + half * q, q + half * dq
+        d = z2 + L * t2 - zd[j]
+        if d > gap:
+            f = mK * (d + c1) / (d + d + c2) * (1.0 - g2 / (d * d)) * (t2 + ab[j])
+        elif d < mgap:
+            f = mK * (c1 - d) / (c2 - d - d) * (1.0 - g2 / (d * d)) * (t2 + at[j])
+        else:
+            f = 0.0
+        dz2 = w2 - V * t2
+        dw2 = a11 * w2 + a12 * q2 + cw + e1 * f
+        dq2 = a21 * w2 + a22 * q2 + cq + e2 * f
+        z3, w3, t3, q3 = z + half * dz2, w + half * dw2, th + half * q2, q + half * dq2
+        d = z3 + L * t3 - zd[j]
+        if d > gap:
+            f = mK * (d + c1) / (d + d + c2) * (1.0 - g2 / (d * d)) * (t3 + ab[j])
+        elif d < mgap:
+            f = mK * (c1 - d) / (c2 - d - d) * (1.0 - g2 / (d * d)) * (t3 + at[j])
+        else:
+            f = 0.0
+        dz3 = w3 - V * t3
+        dw3 = a11 * w3 + a12 * q3 + cw + e1 * f
+        dq3 = a21 * w3 + a22 * q3 + cq + e2 * f
+        z4, w4, t4, q4 = z + dt * dz3, w + dt * dw3, th + dt * q3, q + dt * dq3
+        d = z4 + L * t4 - zd[j + 1]
+        if d > gap:
+            f = mK * (d + c1) / (d + d + c2) * (1.0 - g2 / (d * d)) * (t4 + ab[j + 1])
+        elif d < mgap:
+            f = mK * (c1 - d) / (c2 - d - d) * (1.0 - g2 / (d * d)) * (t4 + at[j + 1])
+        else:
+            f = 0.0
+        dz4 = w4 - V * t4
+        dw4 = a11 * w4 + a12 * q4 + cw + e1 * f
+        dq4 = a21 * w4 + a22 * q4 + cq + e2 * f
+        z = z + sixth * (dz + 2.0 * dz2 + 2.0 * dz3 + dz4)
+        w = w + sixth * (dw + 2.0 * dw2 + 2.0 * dw3 + dw4)
+        th = th + sixth * (q + 2.0 * q2 + 2.0 * q3 + q4)
+        q = q + sixth * (dq + 2.0 * dq2 + 2.0 * dq3 + dq4)
+        d = z + L * th - zd[j + 1]
+        if d > gap:
+            f = mK * (d + c1) / (d + d + c2) * (1.0 - g2 / (d * d)) * (th + ab[j + 1])
+        elif d < mgap:
+            f = mK * (c1 - d) / (c2 - d - d) * (1.0 - g2 / (d * d)) * (th + at[j + 1])
+        else:
+            f = 0.0
+        dz, dw, dq = w - V * th, a11 * w + a12 * q + cw + e1 * f, a21 * w + a22 * q + cq + e2 * f
+        X.append((z, w, th, q))
+        D.append((dz, dw, q))
+    return X, D
