@@ -1,0 +1,5 @@
+"""``python -m orchestrator SCENARIO.yaml ...``: same as ``python orchestrate.py``."""
+
+from .cli import main
+
+raise SystemExit(main())

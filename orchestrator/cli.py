@@ -1,0 +1,133 @@
+"""Command line: ``python orchestrate.py SCENARIO.yaml [options]`` (console script ``orchestrate``).
+
+Exit status: 0 the run completed; 2 bad input (scenario, FMU file, output folder, options: one
+readable message per problem, nothing simulated); 3 an FMU stopped the run (Discard, Error or
+Fatal; partial results written); 130 interrupted (partial results written); 1 internal error.
+No traceback is shown unless ``--log-level debug``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .errors import FmuLoadError, OrchestratorError
+from .resolve import FMU_DIR_ENV
+from .runner import RunOptions, RunReport, prepare, run
+
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_SIMULATION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
+
+class _ShortNames(logging.Formatter):
+    """``WARNING plant: message`` for FMU messages, ``WARNING orchestrator: ...`` otherwise."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        name = record.name
+        short = name.rsplit(".", 1)[-1] if name.startswith("orchestrator.fmu.") else "orchestrator"
+        return f"{record.levelname.lower()}: {short}: {record.getMessage()}"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (also used by the docs)."""
+    p = argparse.ArgumentParser(
+        prog="orchestrate", description="Run an FMI 2.0 co-simulation scenario with fmpy.",
+        epilog=f"FMU override: --fmu-dir DIR, else ${FMU_DIR_ENV}; an FMU whose file name exists "
+               "in that folder is taken from it. Exit: 0 done, 2 bad input, 3 an FMU stopped the "
+               "run (partial results written), 130 interrupted.")
+    p.add_argument("scenario", type=Path, help="scenario YAML file")
+    p.add_argument("--out", type=Path, help="output folder (default: run.output of the scenario, "
+                                            "else results/<scenario name>/ in the current folder)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite the results in an existing output folder")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar and no closing summary line")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the loop to wall-clock time; overruns are counted in summary.json")
+    p.add_argument("--fmu-dir", type=Path, help=f"FMU override folder (default ${FMU_DIR_ENV})")
+    p.add_argument("--log-level", default="warning",
+                   choices=["debug", "info", "warning", "error"],
+                   help="console level of the orchestrator's and FMUs' messages (the log files "
+                        "in the output folder get everything); default warning")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument("--check", action="store_true",
+                   help="only check the scenario against the FMUs, do not run")
+    return p
+
+
+def _console(level: str) -> logging.Handler:
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setLevel(getattr(logging, level.upper()))
+    handler.setFormatter(_ShortNames())
+    logger = logging.getLogger("orchestrator")
+    logger.setLevel(logging.DEBUG)
+    logger.addHandler(handler)
+    return handler
+
+
+def _fmt(x: object, unit: str = "", digits: int = 3) -> str:
+    return "n/a" if x is None else f"{x:.{digits}g}{unit}"
+
+
+def _closing_line(report: RunReport) -> str:
+    s = report.summary
+    m = s["metrics"]
+    rtf = s["timing"]["real_time_factor"]
+    return (f"{s['scenario']}: {s['final_time_s']:g} s simulated in "
+            f"{s['timing']['wall_time_s']:.1f} s (RTF {_fmt(rtf)}); settling "
+            f"{_fmt(m['settling_time_s'], ' s')}, overshoot {_fmt(m['overshoot_percent'], ' %')}, "
+            f"peak |delta_f| {_fmt(m['peak_abs_delta_f_deg'], ' deg')}, |delta_c| "
+            f"{_fmt(m['peak_abs_delta_c_deg'], ' deg')}, fallbacks {m['fallback_count']}; "
+            f"results in {report.out_dir}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit status (see the module docstring)."""
+    args = build_parser().parse_args(argv)
+    handler = _console(args.log_level)
+    log = logging.getLogger("orchestrator")
+    try:
+        if args.check:
+            plan = prepare(args.scenario, args.fmu_dir)
+            for warning in plan.warnings:
+                log.warning("%s", warning)
+            print(f"{plan.name}: OK ({len(plan.fmus)} instances, {len(plan.master.links)} "
+                  f"connections, {plan.master.n_steps} steps of {plan.master.step_size:g} s)")
+            return EXIT_OK
+        options = RunOptions(
+            scenario=args.scenario, out=args.out, force=args.force, realtime=args.realtime,
+            progress=not args.quiet and sys.stderr.isatty(), fmu_dir=args.fmu_dir,
+            plots=not args.no_plots)
+        report = run(options)
+    except FmuLoadError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_SIMULATION
+    except OrchestratorError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - last resort: one line, traceback only on debug
+        log.debug("internal error", exc_info=True)
+        print(f"internal error: {type(exc).__name__}: {exc} (rerun with --log-level debug for "
+              "the traceback)", file=sys.stderr)
+        return EXIT_INTERNAL
+    finally:
+        logging.getLogger("orchestrator").removeHandler(handler)
+    stop = report.outcome.stop
+    if stop is not None:
+        rows = report.summary["run"]["rows_written"]
+        print(f"error: run stopped at t = {stop.time:.6g} s ({stop.phase}): {stop.message}; "
+              f"partial results ({rows} rows up to t = {report.outcome.final_time:.6g} s) in "
+              f"{report.out_dir}", file=sys.stderr)
+        return EXIT_INTERRUPTED if stop.status == "interrupted" else EXIT_SIMULATION
+    if not args.quiet:
+        print(_closing_line(report))
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,123 @@
+"""Exception hierarchy of the orchestrator.
+
+Every error the user can cause (a bad scenario, a missing FMU, an occupied output folder) or an
+FMU can cause (an error status mid-run) is one of these classes; the CLI turns each into one
+readable message and a non-zero exit status, never a traceback.
+
+    OrchestratorError
+    +-- ScenarioError(ValueError)       the scenario file or its FMUs do not fit (all problems)
+    +-- OutputExistsError(FileExistsError)   the results folder would be overwritten
+    +-- FmuLoadError                     an FMU cannot be unpacked or instantiated
+    +-- SimulationError(RuntimeError)    an FMU failed during the run
+        +-- FmuCallError                 one FMI call returned Error/Fatal (or Discard)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class OrchestratorError(Exception):
+    """Base class of every error the orchestrator reports to the user."""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One problem found in a scenario.
+
+    Attributes
+    ----------
+    path : str
+        Where in the YAML file, e.g. ``system.connections[2].to``; empty for the whole file.
+    message : str
+        What is wrong and, where possible, how to fix it.
+    """
+
+    path: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.path}: {self.message}" if self.path else self.message
+
+
+class ScenarioError(OrchestratorError, ValueError):
+    """A scenario is invalid; carries every problem found, not only the first.
+
+    Parameters
+    ----------
+    source : str
+        The scenario file (or a label for an in-memory scenario).
+    problems : list of Problem
+        All problems, in file order where possible.
+    """
+
+    def __init__(self, source: str, problems: list[Problem]) -> None:
+        self.source = source
+        self.problems = list(problems)
+        n = len(self.problems)
+        head = f"scenario {source} has {n} problem{'s' if n != 1 else ''}:"
+        super().__init__("\n".join([head, *(f"  - {p}" for p in self.problems)]))
+
+
+class OutputExistsError(OrchestratorError, FileExistsError):
+    """The output folder already holds results and ``--force`` was not given."""
+
+
+class FmuLoadError(OrchestratorError):
+    """An FMU could not be unpacked, loaded or instantiated."""
+
+
+class SimulationError(OrchestratorError, RuntimeError):
+    """An FMU stopped the run (Discard, Error or Fatal status).
+
+    Parameters
+    ----------
+    message : str
+        Readable description.
+    instance : str or None
+        The instance that failed.
+    time : float or None
+        Communication point [s] at which the failing call was made.
+    """
+
+    def __init__(self, message: str, instance: str | None = None,
+                 time: float | None = None) -> None:
+        super().__init__(message)
+        self.instance = instance
+        self.time = time
+
+
+STATUS_NAMES = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+
+def status_name(status: int) -> str:
+    """Return the FMI 2.0 name of a status code (``'discard'`` for 2, ...)."""
+    return STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else f"illegal({status})"
+
+
+class FmuCallError(SimulationError):
+    """An FMI function of one instance returned a status worse than Warning.
+
+    Parameters
+    ----------
+    instance : str
+        Instance name.
+    function : str
+        FMI function, e.g. ``fmi2DoStep``.
+    status : int
+        FMI status code (2 discard, 3 error, 4 fatal).
+    time : float or None
+        Communication point [s] of the call, when known.
+    detail : str
+        Extra text (the last log message of the FMU, for instance).
+    """
+
+    def __init__(self, instance: str, function: str, status: int,
+                 time: float | None = None, detail: str = "") -> None:
+        self.function = function
+        self.status = status
+        where = f" at t = {time:.6g} s" if time is not None else ""
+        msg = f"{instance}: {function} returned {status_name(status)}{where}"
+        if detail:
+            msg += f" ({detail})"
+        super().__init__(msg, instance=instance, time=time)

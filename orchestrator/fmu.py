@@ -1,0 +1,231 @@
+"""fmpy-backed slaves: unpack once, instantiate with a logger, map fmpy errors to ours.
+
+Every FMU file is extracted once into a temporary folder (shared by all instances of it) that is
+removed when the :func:`open_slaves` context ends; instances are freed there too, whatever
+happened. Every instance is instantiated with loggingOn and one logger callback that routes each
+message, by the instance name the FMU passes, to the Python logger ``orchestrator.fmu.<instance>``
+(status OK -> INFO, Warning/Discard -> WARNING, Error -> ERROR, Fatal -> CRITICAL); the runner
+routes those to ``<out>/<instance>.log`` and the CLI, by level, to the console.
+
+fmpy 0.3.32 raises ``FMICallException`` for every status above Warning, fmi2Discard included;
+:meth:`FmpySlave.do_step` turns a Discard back into :attr:`StepStatus.DISCARD`.
+
+After fmi2Fatal no function of that FMU is called again, fmi2FreeInstance included (FMI 2.0:
+"it is not possible to call any other function for any of the FMU instances"). This is also
+what keeps the host alive with pythonfmu 0.7: its fatal path releases the Python slave object
+without forgetting it, so a later fmi2FreeInstance releases it twice (measured: SIGSEGV at the
+next garbage collection).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import shutil
+import tempfile
+from collections.abc import Iterator, Sequence
+from ctypes import byref
+from pathlib import Path
+from typing import Any, Callable
+
+from fmpy import calloc, extract, free
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from .errors import FmuCallError, FmuLoadError
+from .plan import FmuInfo, Value, VarType
+from .slave import Slave, SlaveState, StepStatus
+
+#: FMI status -> Python logging level of the FMU's log messages.
+STATUS_LEVELS = (logging.INFO, logging.WARNING, logging.WARNING, logging.ERROR, logging.CRITICAL,
+                 logging.INFO)
+
+
+_LAST_MESSAGE: dict[str, str] = {}
+"""Instance -> first line of its last message of status Warning or worse."""
+
+
+def _on_message(_env: Any, name: bytes | None, status: int, category: bytes | None,
+                message: bytes | None) -> None:
+    """The one logger callback of every instance; routes by the instance name it receives."""
+    try:
+        instance = (name or b"").decode("utf-8", "replace") or "unknown"
+        text = (message or b"").decode("utf-8", "replace").rstrip()
+        cat = (category or b"").decode("utf-8", "replace")
+        level = STATUS_LEVELS[status] if 0 <= status < len(STATUS_LEVELS) else logging.ERROR
+        if status >= 1:
+            _LAST_MESSAGE[instance] = text.splitlines()[0][:300] if text else ""
+        logging.getLogger(f"orchestrator.fmu.{instance}").log(level, "[%s] %s", cat or "-", text)
+    except Exception:  # noqa: BLE001 - an exception must never cross the C boundary
+        pass
+
+
+#: Kept alive for the whole process: fmpy's native proxy stores this pointer in a global.
+_LOGGER = fmi2CallbackLoggerTYPE(_on_message)
+
+
+def _make_callbacks() -> fmi2CallbackFunctions:
+    """Callback struct whose logger routes to ``orchestrator.fmu.<instance name>``.
+
+    fmpy's native logger proxy (which formats printf-style messages) keeps *one* Python logger
+    in a C global, so a per-instance closure would send every message to the instance created
+    last; the single dispatcher routes by the instance name the FMU passes instead.
+    """
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = _LOGGER
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    try:
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(byref(callbacks))
+    except Exception:  # noqa: BLE001 - fall back to unformatted messages
+        logging.getLogger("orchestrator.fmu").debug("fmpy logger proxy unavailable")
+    return callbacks
+
+
+class FmpySlave(Slave):
+    """A :class:`~orchestrator.slave.Slave` over fmpy's ``FMU2Slave``.
+
+    Parameters
+    ----------
+    info : FmuInfo
+        Instance name, GUID, model identifier, loggingOn.
+    unzip_dir : Path
+        Folder the FMU was extracted to.
+    """
+
+    def __init__(self, info: FmuInfo, unzip_dir: Path) -> None:
+        self.name = info.instance
+        self.state = SlaveState.INSTANTIATED
+        self.fatal = False
+        """True once the FMU answered fmi2Fatal: nothing may be called on it any more."""
+        self._callbacks = _make_callbacks()
+        _LAST_MESSAGE.pop(info.instance, None)
+        try:
+            self._fmu = FMU2Slave(guid=info.guid, unzipDirectory=str(unzip_dir),
+                                  modelIdentifier=info.model_identifier,
+                                  instanceName=info.instance)
+            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=info.logging)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises bare Exception here
+            said = self.last_message()
+            reason = f"{exc}" + (f" (FMU said: {said})" if said else "")
+            if info.generation_tool.lower().startswith("pythonfmu"):
+                reason += ("; note: pythonfmu FMUs share this interpreter: two of them whose "
+                           "scripts or modules have the same name cannot run in one process")
+            raise FmuLoadError(f"{info.instance}: cannot instantiate {info.path}: {reason}") \
+                from None
+        self._get: dict[str, Callable[[Sequence[int]], list[Any]]] = {
+            "Real": self._fmu.getReal, "Integer": self._fmu.getInteger,
+            "Boolean": self._fmu.getBoolean, "String": self._fmu.getString}
+        self._set: dict[str, Callable[[Sequence[int], Sequence[Any]], None]] = {
+            "Real": self._fmu.setReal, "Integer": self._fmu.setInteger,
+            "Boolean": self._fmu.setBoolean, "String": self._set_string}
+
+    def _set_string(self, vrs: Sequence[int], values: Sequence[Any]) -> None:
+        self._fmu.setString(list(vrs), [str(v) for v in values])
+
+    def _error(self, exc: FMICallException, time: float | None) -> FmuCallError:
+        if exc.status >= 4:
+            self.fatal = True
+        return FmuCallError(self.name, exc.function, exc.status, time, self.last_message())
+
+    def last_message(self) -> str:
+        """First line of the FMU's last message of status Warning or worse (or '')."""
+        return _LAST_MESSAGE.get(self.name, "")
+
+    def _call(self, function: str, call: Callable[[], Any], time: float | None = None) -> Any:
+        if self.fatal:
+            raise FmuCallError(self.name, function, 4, time, "not called: the FMU is in state "
+                                                             "fatal")
+        try:
+            return call()
+        except FMICallException as exc:
+            raise self._error(exc, time) from None
+
+    def setup_experiment(self, start_time: float, stop_time: float | None) -> None:
+        self._call("fmi2SetupExperiment",
+                   lambda: self._fmu.setupExperiment(startTime=start_time, stopTime=stop_time))
+
+    def enter_initialization_mode(self) -> None:
+        self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+
+    def exit_initialization_mode(self) -> None:
+        self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+
+    def get(self, var_type: VarType, vrs: Sequence[int]) -> list[Value]:
+        values = self._call(f"fmi2Get{var_type}", lambda: self._get[var_type](list(vrs)))
+        if var_type == "String":
+            return [v.decode("utf-8") if isinstance(v, bytes) else v for v in values]
+        return values
+
+    def set(self, var_type: VarType, vrs: Sequence[int], values: Sequence[Value]) -> None:
+        self._call(f"fmi2Set{var_type}", lambda: self._set[var_type](list(vrs), list(values)))
+
+    def do_step(self, time: float, step: float) -> StepStatus:
+        try:
+            self._call("fmi2DoStep", lambda: self._fmu.doStep(
+                currentCommunicationPoint=time, communicationStepSize=step), time)
+        except FmuCallError as exc:
+            if exc.status == 2:
+                return StepStatus.DISCARD
+            raise
+        return StepStatus.OK
+
+    def terminate(self) -> None:
+        self._call("fmi2Terminate", self._fmu.terminate)
+
+    def free(self) -> None:
+        """fmi2FreeInstance and unload the library; skipped after fmi2Fatal (see the module)."""
+        if self.state is not SlaveState.FREED and not self.fatal:
+            self.state = SlaveState.FREED
+            self._fmu.freeInstance()
+
+
+@contextlib.contextmanager
+def open_slaves(fmus: Sequence[FmuInfo]) -> Iterator[dict[str, FmpySlave]]:
+    """Extract each FMU file once, instantiate every instance, free all on exit.
+
+    Parameters
+    ----------
+    fmus : sequence of FmuInfo
+        One per instance.
+
+    Yields
+    ------
+    dict of str to FmpySlave
+        Instance name -> instantiated slave.
+
+    Raises
+    ------
+    FmuLoadError
+        An FMU cannot be extracted or instantiated (the others are freed first).
+    """
+    tmp = Path(tempfile.mkdtemp(prefix="orchestrator-"))
+    slaves: dict[str, FmpySlave] = {}
+    log = logging.getLogger("orchestrator.fmu")
+    try:
+        unzipped: dict[str, Path] = {}
+        for info in fmus:
+            if info.path not in unzipped:
+                target = tmp / f"{len(unzipped)}_{Path(info.path).stem}"
+                try:
+                    extract(info.path, unzipdir=str(target))
+                except Exception as exc:  # noqa: BLE001 - zipfile/OS errors
+                    raise FmuLoadError(f"{info.instance}: cannot extract {info.path}: {exc}") \
+                        from None
+                unzipped[info.path] = target
+            slaves[info.instance] = FmpySlave(info, unzipped[info.path])
+            log.info("instantiated %s from %s", info.instance, info.path)
+        yield slaves
+    finally:
+        fatal = {i.path for i in fmus if i.instance in slaves and slaves[i.instance].fatal}
+        for info in fmus:
+            if info.path in fatal and info.instance in slaves:
+                slaves[info.instance].fatal = True   # FMI: no call to any instance of that FMU
+        for name, slave in slaves.items():
+            try:
+                slave.free()
+            except Exception as exc:  # noqa: BLE001 - freeing must go on for the others
+                log.warning("fmi2FreeInstance of %s failed: %s", name, exc)
+        shutil.rmtree(tmp, ignore_errors=True)

@@ -1,0 +1,318 @@
+"""The co-simulation master: fixed-step Gauss-Seidel or Jacobi over FMI 2.0 slaves.
+
+Semantics (pinned by ``tests/unit/orchestrator/test_orch_master.py``):
+
+- time is an integer step count, t_k = t0 + k h, never accumulated;
+- initialisation: fmi2SetupExperiment(t0, t_stop) for all, ``pre_init`` values (initial="approx"),
+  fmi2EnterInitializationMode for all, ``init`` values (parameters, input starts),
+  fmi2ExitInitializationMode for all, then every connection is propagated once so each input
+  holds its source's initial output;
+- step k (t_k = t0 + k h): (1) the timed events with step k are applied, (2) observers sample the
+  point k, (3) inputs are transferred and the instances step over [t_k, t_k + m h) (m = the
+  instance's multiple; an instance steps when k % m == 0). After the last step the point
+  k = n_steps is sampled. Gauss-Seidel: instance by instance in ``order``, each reading its
+  inputs right before its own doStep, so with the order controller then plant the command
+  computed from y(t_k) acts on the plant over [t_k, t_k + h). Jacobi: all inputs are read from
+  the outputs as they are at t_k, then every instance steps; a plant after a controller thus
+  gets the command of the previous step (one-step delay);
+- so a sampled row at t_k holds the outputs at t_k and the values set by the events of t_k (an
+  event at t_e shows in the row t_e); a *connected* input still holds the value of its last
+  transfer (the previous step's), so record its source output instead;
+- Discard (doStep) or an Error/Fatal status anywhere stops the loop cleanly: the rows sampled so
+  far (up to t_k of the failing step) are kept, the outcome says which instance, which call and
+  at which time; fmi2Terminate is then called on every slave that is still healthy. Ctrl-C
+  stops the same way.
+"""
+
+from __future__ import annotations
+
+import logging
+import time as _time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import FmuCallError, status_name
+from .plan import Assignment, MasterConfig, Value, VarRef, VarType
+from .slave import Slave, SlaveState, StepStatus
+
+log = logging.getLogger("orchestrator.master")
+
+
+@dataclass(frozen=True)
+class StopInfo:
+    """Why a run ended early.
+
+    Attributes
+    ----------
+    time : float
+        Communication point [s] of the failing call (t_k of the step that was not completed).
+    instance : str or None
+        Instance that failed (None when interrupted).
+    status : str
+        ``discard``, ``error``, ``fatal`` or ``interrupted``.
+    function : str
+        FMI function (``fmi2DoStep``...) or empty.
+    phase : str
+        ``initialisation`` or ``step``.
+    message : str
+        Readable description.
+    """
+
+    time: float
+    instance: str | None
+    status: str
+    function: str
+    phase: str
+    message: str
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """Result of :meth:`Master.run`.
+
+    Attributes
+    ----------
+    completed : bool
+        True when every planned step was done.
+    steps_done : int
+        Completed base steps; the last sampled point is t0 + steps_done h.
+    final_time : float
+        t0 + steps_done h [s].
+    stop : StopInfo or None
+        Set when the run ended early.
+    wall_time : float
+        Wall time of the stepping loop [s] (initialisation excluded).
+    init_wall_time : float
+        Wall time of instantiation-to-first-sample [s].
+    """
+
+    completed: bool
+    steps_done: int
+    final_time: float
+    stop: StopInfo | None
+    wall_time: float
+    init_wall_time: float
+
+
+class Observer:
+    """Watches the loop without taking part in it (recorder, progress bar, pacing)."""
+
+    def on_start(self, master: Master) -> None:
+        """Called once after initialisation (before the events of t0 and the first sample)."""
+
+    def on_sample(self, k: int, time: float) -> None:
+        """Called at each point k = 0..n_steps, time t_k = t0 + k h [s], after its events."""
+
+    def on_finish(self, outcome: RunOutcome) -> None:
+        """Called once at the end, also after a failure."""
+
+
+class Sampler:
+    """Reads a fixed list of variables with one get call per (instance, type).
+
+    Parameters
+    ----------
+    slaves : mapping of str to Slave
+    refs : sequence of VarRef
+        Variables to read, in column order.
+    """
+
+    def __init__(self, slaves: Mapping[str, Slave], refs: Sequence[VarRef]) -> None:
+        groups: dict[tuple[str, VarType], tuple[list[int], list[int]]] = {}
+        for col, ref in enumerate(refs):
+            vrs, cols = groups.setdefault((ref.instance, ref.type), ([], []))
+            vrs.append(ref.vr)
+            cols.append(col)
+        self._groups = [(slaves[inst], vtype, vrs, np.asarray(cols))
+                        for (inst, vtype), (vrs, cols) in groups.items()]
+
+    def read(self, out: np.ndarray) -> None:
+        """Fill ``out`` (shape (n_refs,), float) with the current values."""
+        for slave, vtype, vrs, cols in self._groups:
+            out[cols] = slave.get(vtype, vrs)
+
+
+@dataclass
+class _Inbound:
+    """The inputs of one type of one target instance and where their values come from."""
+
+    var_type: VarType
+    target_vrs: list[int]
+    reads: list[tuple[str, list[int], list[int]]]  # (source instance, source vrs, positions)
+
+
+class Master:
+    """Fixed-step co-simulation master.
+
+    Parameters
+    ----------
+    slaves : mapping of str to Slave
+        Instance name -> instantiated slave (not yet set up).
+    config : MasterConfig
+        Time grid, order, scheme, connections, values, events.
+    observers : iterable of Observer
+        Called at each sampled point, in the given order.
+    """
+
+    def __init__(self, slaves: Mapping[str, Slave], config: MasterConfig,
+                 observers: Iterable[Observer] = ()) -> None:
+        missing = [n for n in config.order if n not in slaves]
+        if missing or set(slaves) != set(config.order):
+            raise ValueError(f"order {config.order} does not match the slaves {sorted(slaves)}")
+        self.slaves = dict(slaves)
+        self.config = config
+        self.observers = list(observers)
+        self._inbound = self._plan_transfers()
+        self._k = 0                      # index of the current communication point
+        self._now = config.start_time    # its time t_k (for error reports)
+
+    def _plan_transfers(self) -> dict[str, list[_Inbound]]:
+        plan: dict[str, dict[VarType, _Inbound]] = {n: {} for n in self.config.order}
+        for link in self.config.links:
+            src, dst = link.source, link.target
+            inbound = plan[dst.instance].setdefault(dst.type, _Inbound(dst.type, [], []))
+            pos = len(inbound.target_vrs)
+            inbound.target_vrs.append(dst.vr)
+            entry = next((r for r in inbound.reads if r[0] == src.instance), None)
+            if entry is None:
+                entry = (src.instance, [], [])
+                inbound.reads.append(entry)
+            entry[1].append(src.vr)
+            entry[2].append(pos)
+        return {n: list(by_type.values()) for n, by_type in plan.items()}
+
+    def sampler(self, refs: Sequence[VarRef]) -> Sampler:
+        """A :class:`Sampler` over these slaves (for observers)."""
+        return Sampler(self.slaves, refs)
+
+    def _read_inputs(self, target: str) -> list[list[Value]]:
+        values = []
+        for inbound in self._inbound[target]:
+            buf: list[Value] = [0.0] * len(inbound.target_vrs)
+            for source, vrs, positions in inbound.reads:
+                for pos, value in zip(positions, self.slaves[source].get(inbound.var_type, vrs)):
+                    buf[pos] = value
+            values.append(buf)
+        return values
+
+    def _write_inputs(self, target: str, values: list[list[Value]]) -> None:
+        slave = self.slaves[target]
+        for inbound, buf in zip(self._inbound[target], values):
+            slave.set(inbound.var_type, inbound.target_vrs, buf)
+
+    def _assign(self, assignments: Sequence[Assignment]) -> None:
+        for a in assignments:
+            self.slaves[a.ref.instance].set(a.ref.type, [a.ref.vr], [a.value])
+
+    def _each(self, method: str, state: SlaveState | None = None, *args: float | None) -> None:
+        for name in self.config.order:
+            slave = self.slaves[name]
+            getattr(slave, method)(*args)
+            if state is not None:
+                slave.state = state
+
+    def _initialise(self) -> None:
+        cfg = self.config
+        self._each("setup_experiment", None, cfg.start_time, cfg.stop_time)
+        self._assign(cfg.pre_init)
+        self._each("enter_initialization_mode", SlaveState.INITIALISING)
+        self._assign(cfg.init)
+        self._each("exit_initialization_mode", SlaveState.RUNNING)
+        snapshot = {n: self._read_inputs(n) for n in cfg.order}
+        for name, values in snapshot.items():
+            self._write_inputs(name, values)
+        log.debug("initialised %s at t0 = %g s", ", ".join(cfg.order), cfg.start_time)
+
+    def _step(self, name: str, k: int) -> StepStatus:
+        m = self.config.multiple(name)
+        status = self.slaves[name].do_step(self.config.time_at(k), m * self.config.step_size)
+        if status is StepStatus.DISCARD:
+            self.slaves[name].state = SlaveState.DISCARDED
+        return status
+
+    def _sample(self, k: int) -> None:
+        for obs in self.observers:
+            obs.on_sample(k, self._now)
+
+    def _loop(self) -> tuple[int, StopInfo | None]:
+        cfg = self.config
+        events = list(cfg.events)
+        for k in range(cfg.n_steps):
+            self._k, self._now = k, cfg.time_at(k)
+            t = self._now
+            while events and events[0].step <= k:
+                self._assign(events.pop(0).assignments)
+            self._sample(k)
+            stepping = [n for n in cfg.order if k % cfg.multiple(n) == 0]
+            if cfg.scheme == "jacobi":
+                snapshot = {n: self._read_inputs(n) for n in stepping}
+                for name in stepping:
+                    self._write_inputs(name, snapshot[name])
+            for name in stepping:
+                if cfg.scheme != "jacobi":
+                    self._write_inputs(name, self._read_inputs(name))
+                if self._step(name, k) is StepStatus.DISCARD:
+                    h = cfg.multiple(name) * cfg.step_size
+                    said = self.slaves[name].last_message()
+                    return k, StopInfo(t, name, "discard", "fmi2DoStep", "step",
+                                       f"{name} discarded the step [{t:.6g}, {t + h:.6g}) s"
+                                       + (f" ({said})" if said else ""))
+        self._k, self._now = cfg.n_steps, cfg.time_at(cfg.n_steps)
+        self._sample(cfg.n_steps)
+        return cfg.n_steps, None
+
+    def run(self) -> RunOutcome:
+        """Initialise, step to the stop time (or the first failure), terminate.
+
+        Returns
+        -------
+        RunOutcome
+            Never raises for an FMU failure or Ctrl-C; those end in ``outcome.stop``.
+        """
+        t_wall0 = _time.perf_counter()
+        loop_start = t_wall0
+        done, stop, phase = 0, None, "initialisation"
+        try:
+            self._initialise()
+            for obs in self.observers:
+                obs.on_start(self)
+            phase = "step"
+            loop_start = _time.perf_counter()
+            done, stop = self._loop()
+        except FmuCallError as exc:
+            if exc.instance in self.slaves:
+                self.slaves[exc.instance].state = SlaveState.FAILED
+            stop = StopInfo(self._now, exc.instance, status_name(exc.status), exc.function,
+                            phase, str(exc))
+            done = self._k
+        except KeyboardInterrupt:
+            stop = StopInfo(self._now, None, "interrupted", "", phase, "interrupted by the user")
+            done = self._k
+        finally:
+            self._terminate()
+        t_end = _time.perf_counter()
+        outcome = RunOutcome(
+            completed=stop is None and done == self.config.n_steps, steps_done=done,
+            final_time=self.config.time_at(done), stop=stop,
+            wall_time=t_end - loop_start if phase == "step" else 0.0,
+            init_wall_time=loop_start - t_wall0 if phase == "step" else t_end - t_wall0)
+        if stop is not None:
+            log.info("run stopped at t = %.6g s: %s", stop.time, stop.message)
+        for obs in self.observers:
+            obs.on_finish(outcome)
+        return outcome
+
+    def _terminate(self) -> None:
+        """fmi2Terminate every slave still in a state that allows it; never raises."""
+        for name in self.config.order:
+            slave = self.slaves[name]
+            if slave.state not in (SlaveState.RUNNING, SlaveState.DISCARDED):
+                continue
+            try:
+                slave.terminate()
+                slave.state = SlaveState.TERMINATED
+            except FmuCallError as exc:
+                slave.state = SlaveState.FAILED
+                log.warning("fmi2Terminate of %s failed: %s", name, exc)

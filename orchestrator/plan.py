@@ -1,0 +1,217 @@
+"""Resolved, checked description of one run, as the master consumes it.
+
+:func:`orchestrator.checks.build_plan` turns a scenario plus the FMUs' modelDescriptions into a
+:class:`RunPlan`; the master (and a unit test with mock slaves) only needs these frozen
+dataclasses, never the YAML nor fmpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal, Union
+
+#: FMI 2.0 base types the master moves (Enumeration travels as Integer).
+VarType = Literal["Real", "Integer", "Boolean", "String"]
+Value = Union[float, int, bool, str]
+Scheme = Literal["gauss-seidel", "jacobi"]
+#: Tolerance on step counts: |n - round(n)| must stay below this.
+STEP_TOL = 1e-6
+
+
+def steps_of(duration: float, step: float) -> int | None:
+    """Return ``duration / step`` as an int if it is one within :data:`STEP_TOL`, else None."""
+    ratio = duration / step
+    n = round(ratio)
+    return int(n) if abs(ratio - n) <= STEP_TOL else None
+
+
+def convert_value(var_type: VarType, value: Any) -> Value:
+    """Convert a YAML value to the FMI type of a variable.
+
+    Raises
+    ------
+    ValueError
+        With a message saying what the variable expects.
+    """
+    if var_type == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if var_type == "Integer" and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if var_type == "Boolean" and isinstance(value, bool):
+        return value
+    if var_type == "String" and isinstance(value, str):
+        return value
+    expected = {"Real": "a number", "Integer": "an integer", "Boolean": "true or false",
+                "String": "a string"}[var_type]
+    raise ValueError(f"is a {var_type} variable and expects {expected}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class VarRef:
+    """One variable of one instance.
+
+    Attributes
+    ----------
+    instance : str
+        Instance name.
+    name : str
+        FMI variable name.
+    vr : int
+        Value reference.
+    type : VarType
+        FMI base type used for get/set.
+    """
+
+    instance: str
+    name: str
+    vr: int
+    type: VarType
+
+    @property
+    def key(self) -> str:
+        """``instance.variable``, the column name in ``result.csv``."""
+        return f"{self.instance}.{self.name}"
+
+
+@dataclass(frozen=True)
+class Link:
+    """A connection: the value of ``source`` (an output) is copied to ``target`` (an input)."""
+
+    source: VarRef
+    target: VarRef
+
+
+@dataclass(frozen=True)
+class Assignment:
+    """A value to set on a variable."""
+
+    ref: VarRef
+    value: Value
+
+
+@dataclass(frozen=True)
+class TimedEvent:
+    """Assignments applied at the start of communication step ``step`` (t_k = t0 + k h).
+
+    Attributes
+    ----------
+    step : int
+        k, the first step with t_k >= the requested time.
+    time : float
+        Requested time [s] (t_k may be later when the time is off the grid).
+    assignments : tuple of Assignment
+        Values set before the inputs are transferred and before the doStep calls of step k.
+    """
+
+    step: int
+    time: float
+    assignments: tuple[Assignment, ...]
+
+
+@dataclass(frozen=True)
+class MasterConfig:
+    """Everything the master loop needs.
+
+    Attributes
+    ----------
+    start_time : float
+        t0 [s].
+    step_size : float
+        Base communication step h [s]; t_k = t0 + k h.
+    n_steps : int
+        Number of base steps; the stop time is t0 + n_steps h.
+    order : tuple of str
+        Instance stepping order (Gauss-Seidel; for Jacobi only the call order).
+    scheme : {"gauss-seidel", "jacobi"}
+        Coupling scheme.
+    links : tuple of Link
+        Connections.
+    multiples : dict of str to int
+        Per instance, its step as a multiple of h (1 = every base step).
+    pre_init : tuple of Assignment
+        Values set after fmi2SetupExperiment, before initialisation mode (initial="approx").
+    init : tuple of Assignment
+        Values set in initialisation mode (parameters with initial="exact", input starts).
+    events : tuple of TimedEvent
+        Sorted by step.
+    """
+
+    start_time: float
+    step_size: float
+    n_steps: int
+    order: tuple[str, ...]
+    scheme: Scheme = "gauss-seidel"
+    links: tuple[Link, ...] = ()
+    multiples: dict[str, int] = field(default_factory=dict)
+    pre_init: tuple[Assignment, ...] = ()
+    init: tuple[Assignment, ...] = ()
+    events: tuple[TimedEvent, ...] = ()
+
+    @property
+    def stop_time(self) -> float:
+        """t0 + n_steps h [s]."""
+        return self.time_at(self.n_steps)
+
+    def time_at(self, k: int) -> float:
+        """Communication point t_k = t0 + k h [s] (computed, never accumulated)."""
+        return self.start_time + k * self.step_size
+
+    def multiple(self, instance: str) -> int:
+        """Step multiple of ``instance`` (1 when not declared)."""
+        return self.multiples.get(instance, 1)
+
+
+@dataclass(frozen=True)
+class FmuInfo:
+    """Where an instance's FMU comes from (for loading and for the summary)."""
+
+    instance: str
+    path: str
+    model_name: str
+    guid: str
+    model_identifier: str
+    logging: bool = True
+    generation_tool: str = ""
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """A checked scenario, ready to run.
+
+    Attributes
+    ----------
+    name : str
+        Scenario name.
+    source : str
+        Scenario file.
+    fmus : tuple of FmuInfo
+        One per instance, in declaration order.
+    master : MasterConfig
+        The loop configuration.
+    record : tuple of VarRef
+        Columns of ``result.csv`` after ``time``.
+    decimation : int
+        Write every n-th communication point.
+    metric_signals : dict of str to VarRef
+        Role (``depth``, ``delta_f``, ...) to signal, for the summary and the plots.
+    settling_band : float
+        Fraction of the final reference change.
+    deflection_limit_deg : float
+        Plotted deflection limit [deg].
+    output : str or None
+        ``run.output`` of the scenario.
+    warnings : tuple of str
+        Non-fatal remarks (an event off the time grid...).
+    """
+
+    name: str
+    source: str
+    fmus: tuple[FmuInfo, ...]
+    master: MasterConfig
+    record: tuple[VarRef, ...]
+    decimation: int = 1
+    metric_signals: dict[str, VarRef] = field(default_factory=dict)
+    settling_band: float = 0.02
+    deflection_limit_deg: float = 20.0
+    output: str | None = None
+    warnings: tuple[str, ...] = ()

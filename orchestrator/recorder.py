@@ -1,0 +1,157 @@
+"""Recording as an observer of the loop, and the result CSV (FMI cross-check style).
+
+The recorder preallocates one float64 array (rows = sampled points, columns = signals), samples
+every ``decimation``-th communication point plus the last one, and keeps what it has when the
+run stops early (nothing is sampled after a failure: the instances that had already stepped
+would show values of a later time). Integer and Boolean columns are stored as floats and
+written as integers.
+
+CSV format: first column ``time``, then ``instance.variable`` columns, names double-quoted,
+numbers unquoted with 17 significant digits (exact round trip), ``,`` separated, ``\\n`` lines.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .master import Observer
+from .plan import VarRef
+
+if TYPE_CHECKING:
+    from .master import Master, Sampler  # noqa: F401
+
+
+@dataclass(frozen=True)
+class Table:
+    """Recorded signals.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Column names after ``time`` (``instance.variable``).
+    time : numpy.ndarray
+        Shape (n,), [s].
+    values : numpy.ndarray
+        Shape (n, len(names)).
+    integer : tuple of bool
+        Per column, whether the values are integers (Integer/Boolean variables).
+    """
+
+    names: tuple[str, ...]
+    time: np.ndarray
+    values: np.ndarray
+    integer: tuple[bool, ...] = ()
+
+    def column(self, name: str) -> np.ndarray:
+        """Values of one column, shape (n,); KeyError with the known names if absent."""
+        try:
+            return self.values[:, self.names.index(name)]
+        except ValueError:
+            raise KeyError(f"no column {name!r}; columns: {', '.join(self.names)}") from None
+
+    def get(self, name: str) -> np.ndarray | None:
+        """Like :meth:`column` but None when absent."""
+        return self.values[:, self.names.index(name)] if name in self.names else None
+
+
+class Recorder(Observer):
+    """Samples a fixed list of signals at every ``decimation``-th point and the last one.
+
+    Parameters
+    ----------
+    refs : sequence of VarRef
+        Signals, in column order.
+    n_steps : int
+        Planned number of base steps (for preallocation).
+    decimation : int
+        Keep the points k with k % decimation == 0, plus the final point.
+    """
+
+    def __init__(self, refs: tuple[VarRef, ...] | list[VarRef], n_steps: int,
+                 decimation: int = 1) -> None:
+        if decimation < 1:
+            raise ValueError("decimation must be >= 1")
+        self.refs = tuple(refs)
+        self.n_steps = n_steps
+        self.decimation = decimation
+        rows = n_steps // decimation + 2
+        self._time = np.empty(rows)
+        self._values = np.empty((rows, len(self.refs)))
+        self._count = 0
+        self._last_k = -1
+        self._sampler: Sampler | None = None
+
+    def on_start(self, master: Master) -> None:
+        self._sampler = master.sampler(self.refs)
+
+    def on_sample(self, k: int, time: float) -> None:
+        if k % self.decimation == 0 or k == self.n_steps:
+            self._sample(k, time)
+
+    def _sample(self, k: int, time: float) -> None:
+        if self._sampler is None:
+            raise RuntimeError("Recorder used before on_start")
+        row = self._values[self._count]
+        self._sampler.read(row)          # may raise: the row is only committed afterwards
+        self._time[self._count] = time
+        self._count += 1
+        self._last_k = k
+
+    def table(self) -> Table:
+        """The rows recorded so far (a copy)."""
+        n = self._count
+        integer = tuple(r.type in ("Integer", "Boolean") for r in self.refs)
+        return Table(tuple(r.key for r in self.refs), self._time[:n].copy(),
+                     self._values[:n].copy(), integer)
+
+
+def _fmt(value: float, integer: bool) -> str:
+    if integer and np.isfinite(value):
+        return str(int(round(value)))
+    return repr(float(value)) if np.isfinite(value) else ("nan" if np.isnan(value) else
+                                                           ("inf" if value > 0 else "-inf"))
+
+
+def write_csv(table: Table, path: str | Path) -> None:
+    """Write a :class:`Table` as a cross-check style CSV (see the module docstring)."""
+    integer = table.integer or (False,) * len(table.names)
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        fh.write(",".join(f'"{n}"' for n in ("time", *table.names)) + "\n")
+        for t, row in zip(table.time, table.values):
+            cells = [repr(float(t))] + [_fmt(v, i) for v, i in zip(row, integer)]
+            fh.write(",".join(cells) + "\n")
+
+
+def read_csv(path: str | Path) -> Table:
+    """Read a CSV written by :func:`write_csv` (or any cross-check style CSV).
+
+    Raises
+    ------
+    ValueError
+        When the first column is not ``time`` or a row has the wrong length or a non-number.
+    """
+    with open(path, encoding="utf-8", newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or not rows[0] or rows[0][0].strip() != "time":
+        raise ValueError(f"{path}: the first column must be 'time'")
+    header = [h.strip() for h in rows[0]]
+    data = np.empty((len(rows) - 1, len(header)))
+    integer = [True] * (len(header) - 1)
+    for i, row in enumerate(rows[1:]):
+        if len(row) != len(header):
+            raise ValueError(f"{path}: row {i + 2} has {len(row)} cells, expected {len(header)}")
+        try:
+            data[i] = [float(c) for c in row]
+        except ValueError:
+            raise ValueError(f"{path}: row {i + 2} holds a non-number") from None
+        for j, cell in enumerate(row[1:]):
+            if integer[j] and not cell.strip().lstrip("-").isdigit():
+                integer[j] = False
+    if len(rows) == 1:
+        integer = [False] * (len(header) - 1)
+    return Table(tuple(header[1:]), data[:, 0].copy(), data[:, 1:].copy(), tuple(integer))

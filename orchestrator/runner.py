@@ -1,0 +1,227 @@
+"""One scenario run, from the YAML file to ``result.csv``, ``summary.json`` and the plots.
+
+Data flows one way: scenario file -> :func:`prepare` (schema, FMU lookup, checks) -> RunPlan ->
+:func:`open_slaves` -> :class:`Master` with observers (CSV recorder, full-rate metrics recorder,
+progress bar, pacer) -> outputs. The outputs are written also when an FMU stopped the run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .checks import build_plan
+from .errors import OutputExistsError
+from .fmu import open_slaves
+from .master import Master, Observer, RunOutcome
+from .metrics import compute_metrics
+from .observers import ProgressBar, RealtimePacer
+from .plan import RunPlan
+from .plots import FIG1, FIG2, make_plots
+from .recorder import Recorder, Table, write_csv
+from .resolve import override_dir, read_descriptions
+from .schema import load_scenario
+
+log = logging.getLogger("orchestrator")
+
+RESULT_CSV = "result.csv"
+SUMMARY_JSON = "summary.json"
+RUN_LOG = "orchestrator.log"
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Options of one run (the CLI flags)."""
+
+    scenario: Path
+    """Scenario YAML file."""
+    out: Path | None = None
+    """Output folder; default ``run.output`` of the scenario, else ``results/<name>``."""
+    force: bool = False
+    """Overwrite the orchestrator's files in an existing, non-empty output folder."""
+    progress: bool = False
+    """Show the tqdm progress bar (the CLI enables it on a TTY unless ``--quiet``)."""
+    realtime: bool = False
+    """Pace the loop to wall-clock time and count overruns."""
+    fmu_dir: Path | None = None
+    """FMU override folder (else ``$SCV_FMU_DIR``)."""
+    plots: bool = True
+    """Write the PNG plots."""
+
+
+@dataclass(frozen=True)
+class RunReport:
+    """What a run produced."""
+
+    out_dir: Path
+    summary: dict[str, Any]
+    outcome: RunOutcome
+
+
+def prepare(scenario: str | Path, fmu_dir: str | Path | None = None) -> RunPlan:
+    """Load, validate and check a scenario against its FMUs (no FMU code is run).
+
+    Raises
+    ------
+    ScenarioError
+        Every problem of the file and of its fit to the FMUs, together.
+    """
+    path = Path(scenario)
+    spec = load_scenario(path)
+    paths, mds, problems = read_descriptions(spec, path.resolve().parent, override_dir(fmu_dir))
+    return build_plan(spec, str(path), paths, mds, problems)
+
+
+def output_files(plan: RunPlan) -> list[str]:
+    """Names of the files a run writes into its output folder."""
+    return [RESULT_CSV, SUMMARY_JSON, FIG1, FIG2, RUN_LOG, *(f"{f.instance}.log"
+                                                             for f in plan.fmus)]
+
+
+def claim_output(out: Path, plan: RunPlan, force: bool) -> None:
+    """Make sure writing to ``out`` loses nothing.
+
+    An absent or empty folder is used as is. A non-empty one is refused unless ``force``; with
+    ``force`` only the files this run writes are removed (anything else is left alone).
+
+    Raises
+    ------
+    OutputExistsError
+        ``out`` is a file, or a non-empty folder and ``force`` is false.
+    """
+    if out.exists() and not out.is_dir():
+        raise OutputExistsError(f"output {out} exists and is not a folder; choose another --out")
+    if not out.is_dir() or not any(out.iterdir()):
+        return
+    if not force:
+        raise OutputExistsError(f"output folder {out} already holds results; pass --force to "
+                                "overwrite them or --out DIR to write elsewhere")
+    for name in output_files(plan):
+        (out / name).unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def _log_files(out: Path, plan: RunPlan) -> Iterator[None]:
+    """Route the orchestrator's log to ``orchestrator.log`` and each FMU's to ``<inst>.log``."""
+    fmt = logging.Formatter("%(asctime)s %(levelname)-8s %(name)s: %(message)s")
+    handlers: list[tuple[logging.Logger, logging.Handler]] = []
+    root = logging.getLogger("orchestrator")
+    root.setLevel(logging.DEBUG)
+    targets = [(root, out / RUN_LOG)] + [(logging.getLogger(f"orchestrator.fmu.{f.instance}"),
+                                          out / f"{f.instance}.log") for f in plan.fmus]
+    for logger, path in targets:
+        handler = logging.FileHandler(path, encoding="utf-8")
+        handler.setFormatter(fmt)
+        handler.setLevel(logging.DEBUG)
+        logger.addHandler(handler)
+        handlers.append((logger, handler))
+    try:
+        yield
+    finally:
+        for logger, handler in handlers:
+            logger.removeHandler(handler)
+            handler.close()
+
+
+def _signals(plan: RunPlan, table: Table) -> dict[str, Any]:
+    return {role: table.column(ref.key) for role, ref in plan.metric_signals.items()}
+
+
+def build_summary(plan: RunPlan, outcome: RunOutcome, metrics: dict[str, Any],
+                  pacer: RealtimePacer | None, rows: int) -> dict[str, Any]:
+    """The content of ``summary.json`` (keys documented in docs/orchestrator.md)."""
+    cfg = plan.master
+    simulated = outcome.final_time - cfg.start_time
+    rtf = simulated / outcome.wall_time if outcome.wall_time > 0 else None
+    stop = outcome.stop
+    return {
+        "scenario": plan.name, "scenario_file": plan.source,
+        "completed": outcome.completed,
+        "final_time_s": outcome.final_time,
+        "stopped": None if stop is None else {
+            "time_s": stop.time, "instance": stop.instance, "status": stop.status,
+            "function": stop.function, "phase": stop.phase, "message": stop.message},
+        "run": {"start_time_s": cfg.start_time, "stop_time_s": cfg.stop_time,
+                "step_size_s": cfg.step_size, "steps_planned": cfg.n_steps,
+                "steps_done": outcome.steps_done, "scheme": cfg.scheme, "order": list(cfg.order),
+                "step_multiples": {n: cfg.multiple(n) for n in cfg.order},
+                "decimation": plan.decimation, "rows_written": rows},
+        "metrics": metrics,
+        "signals": {role: ref.key for role, ref in plan.metric_signals.items()},
+        "timing": {"wall_time_s": outcome.wall_time, "init_wall_time_s": outcome.init_wall_time,
+                   "real_time_factor": rtf if rtf is None or math.isfinite(rtf) else None,
+                   "realtime": pacer.report() if pacer else None},
+        "fmus": {f.instance: {"path": f.path, "model_name": f.model_name, "guid": f.guid}
+                 for f in plan.fmus},
+        "warnings": list(plan.warnings),
+        "orchestrator_version": __version__,
+    }
+
+
+def _write_outputs(out: Path, plan: RunPlan, outcome: RunOutcome, csv_rec: Recorder,
+                   metric_rec: Recorder, pacer: RealtimePacer | None, plots: bool
+                   ) -> dict[str, Any]:
+    table = csv_rec.table()
+    write_csv(table, out / RESULT_CSV)
+    full = metric_rec.table()
+    signals = _signals(plan, full)
+    metrics = compute_metrics(full.time, signals, plan.settling_band)
+    summary = build_summary(plan, outcome, metrics, pacer, len(table.time))
+    (out / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    if plots:
+        try:
+            make_plots(full.time, signals, out, plan.name, plan.deflection_limit_deg,
+                       None if outcome.completed else outcome.final_time)
+        except Exception as exc:  # noqa: BLE001 - a plot must never cost the results
+            log.warning("plots not written: %s: %s", type(exc).__name__, exc)
+    return summary
+
+
+def run(options: RunOptions) -> RunReport:
+    """Run one scenario and write its outputs.
+
+    Parameters
+    ----------
+    options : RunOptions
+
+    Returns
+    -------
+    RunReport
+        Also when an FMU stopped the run (``report.outcome.stop`` says where); the partial
+        results are written.
+
+    Raises
+    ------
+    ScenarioError, OutputExistsError, FmuLoadError
+        Before anything is simulated.
+    """
+    plan = prepare(options.scenario, options.fmu_dir)
+    for warning in plan.warnings:
+        log.warning("%s", warning)
+    out = options.out or Path(plan.output or Path("results") / plan.name)
+    claim_output(out, plan, options.force)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = plan.master
+    csv_rec = Recorder(plan.record, cfg.n_steps, plan.decimation)
+    metric_rec = Recorder(tuple(dict.fromkeys(plan.metric_signals.values())), cfg.n_steps, 1)
+    pacer = RealtimePacer() if options.realtime else None
+    observers: list[Observer] = [csv_rec, metric_rec]
+    if options.progress:
+        observers.append(ProgressBar(cfg.n_steps))
+    if pacer is not None:
+        observers.append(pacer)
+    with _log_files(out, plan):
+        log.info("scenario %s (%s): %d steps of %g s from t = %g s, %s", plan.name, plan.source,
+                 cfg.n_steps, cfg.step_size, cfg.start_time, cfg.scheme)
+        with open_slaves(plan.fmus) as slaves:
+            outcome = Master(slaves, cfg, observers).run()
+        summary = _write_outputs(out, plan, outcome, csv_rec, metric_rec, pacer, options.plots)
+        log.info("results written to %s", out)
+    return RunReport(out, summary, outcome)

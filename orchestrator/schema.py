@@ -1,0 +1,320 @@
+"""Scenario file schema (declared once, pydantic v2, unknown keys refused).
+
+A scenario keeps the *system* (FMUs, instance names, parameter and start values, connections,
+coupling) apart from the *run* (time span, step, timed events, recording, output folder) and an
+optional *metrics* section naming the signals the summary and the plots use. This module only
+checks the shape of the file; :mod:`orchestrator.checks` then checks it against the FMUs'
+modelDescriptions. Both collect every problem with its YAML path before raising
+:class:`~orchestrator.errors.ScenarioError`.
+
+See ``docs/orchestrator.md`` for the format with an example.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import types
+import typing
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from .errors import Problem, ScenarioError
+
+#: Real-valued scalar of the file: a YAML int or float, never a string or a bool.
+Seconds = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+PositiveSeconds = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0.0)]
+ScalarValue = Union[bool, int, float, str]
+
+
+def _scalar(value: Any) -> ScalarValue:
+    """Accept a YAML scalar (bool, int, finite float, string) as a variable value."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError("value must be finite")
+    if isinstance(value, (bool, int, float, str)):
+        return value
+    raise ValueError(f"expected a number, a boolean or a string, got {type(value).__name__}")
+
+
+class _Section(BaseModel):
+    """Base of every section: frozen, unknown keys are errors."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class InstanceSpec(_Section):
+    """One FMU instance of the system."""
+
+    fmu: str
+    """Path of the ``.fmu`` file; a relative path is resolved against the scenario's folder."""
+    parameters: dict[str, Any] = {}
+    """Values of variables with causality ``parameter``, set in initialisation mode."""
+    inputs: dict[str, Any] = {}
+    """Start values of (unconnected) inputs, set in initialisation mode."""
+    step_size: PositiveSeconds | None = None
+    """Communication step of this instance [s]; an integer multiple of ``run.step_size``."""
+    logging: bool = True
+    """``loggingOn`` passed to fmi2Instantiate (pythonfmu drops every message when false)."""
+
+    @field_validator("parameters", "inputs")
+    @classmethod
+    def _values(cls, values: dict[str, Any]) -> dict[str, ScalarValue]:
+        return {k: _scalar(v) for k, v in values.items()}
+
+
+class ConnectionSpec(_Section):
+    """A connection ``from: instance.output`` -> ``to: instance.input``."""
+
+    source: str = Field(alias="from")
+    """Output, written ``instance.variable``."""
+    target: str = Field(alias="to")
+    """Input, written ``instance.variable``."""
+
+
+class CouplingSpec(_Section):
+    """Master algorithm."""
+
+    scheme: Literal["gauss-seidel", "jacobi"] = "gauss-seidel"
+    """Gauss-Seidel: each instance gets its inputs right before its own step, in ``order``.
+    Jacobi: all inputs are taken from the outputs at t_k, then all instances step."""
+    order: list[str] | None = None
+    """Stepping order (Gauss-Seidel); default: the order of ``system.instances``."""
+
+
+class SystemSpec(_Section):
+    """What is simulated: instances, connections, coupling."""
+
+    instances: dict[str, InstanceSpec] = Field(min_length=1)
+    connections: list[ConnectionSpec] = []
+    coupling: CouplingSpec = CouplingSpec()
+
+
+class EventSpec(_Section):
+    """A timed event: values set at the first communication point t_k >= ``time``."""
+
+    time: Seconds
+    set: dict[str, Any] = Field(min_length=1)
+    """``instance.variable: value`` (inputs, or parameters with variability tunable)."""
+    description: str = ""
+
+    @field_validator("set")
+    @classmethod
+    def _values(cls, values: dict[str, Any]) -> dict[str, ScalarValue]:
+        return {k: _scalar(v) for k, v in values.items()}
+
+
+class RecordSpec(_Section):
+    """What goes into ``result.csv``."""
+
+    signals: list[str] | None = None
+    """``instance.variable`` names; default: every output plus every unconnected input."""
+    decimation: Annotated[int, Field(strict=True, ge=1)] = 1
+    """Write every n-th communication point (the last point is always written)."""
+
+
+class RunSpec(_Section):
+    """How it is simulated: time span, step, events, recording, output folder."""
+
+    start_time: Seconds = 0.0
+    stop_time: Seconds
+    step_size: PositiveSeconds | None = None
+    """Base communication step h [s]; default: the FMUs' DefaultExperiment stepSize, else 0.008."""
+    events: list[EventSpec] = []
+    record: RecordSpec = RecordSpec()
+    output: str | None = None
+    """Results folder (relative to the current directory); default ``results/<name>``."""
+
+
+class MetricsSpec(_Section):
+    """Which signals the summary and the plots use; each ``instance.variable``.
+
+    A signal left out is looked up by variable name (``z``, ``z_ref``, ``delta_f``, ...) in the
+    instances, in order: outputs for everything but ``reference`` (an input named ``z_ref``).
+    """
+
+    depth: str | None = None
+    reference: str | None = None
+    reference_applied: str | None = None
+    w: str | None = None
+    theta: str | None = None
+    q: str | None = None
+    delta_f: str | None = None
+    delta_c: str | None = None
+    planing_force: str | None = None
+    contact: str | None = None
+    solve_time: str | None = None
+    status: str | None = None
+    settling_band: Annotated[float, Field(strict=True, gt=0.0, lt=1.0)] = 0.02
+    """Settling band as a fraction of the final reference change."""
+    deflection_limit_deg: Annotated[float, Field(strict=True, gt=0.0)] = 20.0
+    """Drawn as +-limit lines on the deflection plots [deg]."""
+
+
+class Scenario(_Section):
+    """A complete scenario file."""
+
+    name: str | None = Field(default=None, pattern=r"^[A-Za-z0-9_.-]+$")
+    """Default: the file name without ``.yaml``; names the default output folder."""
+    description: str = ""
+    system: SystemSpec
+    run: RunSpec
+    metrics: MetricsSpec = MetricsSpec()
+
+
+#: Signals of the metrics section, in plot order.
+METRIC_SIGNALS = ("depth", "reference", "reference_applied", "w", "theta", "q", "delta_f",
+                  "delta_c", "planing_force", "contact", "solve_time", "status")
+
+
+def format_path(loc: tuple[Any, ...]) -> str:
+    """Format a pydantic location as a YAML path, e.g. ``system.connections[2].to``."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def suggest(name: str, candidates: typing.Iterable[str]) -> str:
+    """Return ``"; did you mean 'x'?"`` for the closest candidate, or an empty string."""
+    match = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
+    return f"; did you mean '{match[0]}'?" if match else ""
+
+
+def _unwrap(annotation: Any) -> Any:
+    """Strip ``Annotated``/``Optional`` from an annotation."""
+    while True:
+        origin = typing.get_origin(annotation)
+        if origin is Annotated:
+            annotation = typing.get_args(annotation)[0]
+        elif origin in (Union, types.UnionType):
+            args = [a for a in typing.get_args(annotation) if a is not type(None)]
+            annotation = args[0] if len(args) == 1 else annotation
+            if len(args) != 1:
+                return annotation
+        else:
+            return annotation
+
+
+def _keys_at(loc: tuple[Any, ...]) -> list[str]:
+    """Keys allowed by the schema in the mapping at ``loc`` (for misspelling suggestions)."""
+    node: Any = Scenario
+    for part in loc:
+        node = _unwrap(node)
+        origin = typing.get_origin(node)
+        if isinstance(node, type) and issubclass(node, BaseModel):
+            field = next((f for n, f in node.model_fields.items()
+                          if (f.alias or n) == part), None)
+            if field is None:
+                return []
+            node = field.annotation
+        elif origin in (list, dict):
+            node = typing.get_args(node)[-1]
+        else:
+            return []
+    node = _unwrap(node)
+    if isinstance(node, type) and issubclass(node, BaseModel):
+        return [f.alias or n for n, f in node.model_fields.items()]
+    return []
+
+
+def _problem(error: dict[str, Any]) -> Problem:
+    """Turn one pydantic error into a :class:`Problem` with a readable message."""
+    loc = tuple(error["loc"])
+    kind = error["type"]
+    value = error.get("input")
+    if kind == "extra_forbidden":
+        key = str(loc[-1])
+        allowed = _keys_at(loc[:-1])
+        hint = suggest(key, allowed) or (f"; allowed: {', '.join(allowed)}" if allowed else "")
+        return Problem(format_path(loc), f"unknown key '{key}'{hint}")
+    if kind == "missing":
+        return Problem(format_path(loc), "required key is missing")
+    message = error["msg"]
+    if message.startswith("Value error, "):
+        message = message[len("Value error, "):]
+    if isinstance(value, str) and kind.startswith("float"):
+        try:
+            float(value)
+        except ValueError:
+            pass
+        else:
+            message += (f" (YAML reads {value!r} as text: write the mantissa with a point, "
+                        "e.g. 8.0e-3, or plain 0.008)")
+    if isinstance(value, (dict, list)):
+        return Problem(format_path(loc), message)
+    return Problem(format_path(loc), f"{message}, got {value!r}")
+
+
+def parse_scenario(data: Any, source: str, default_name: str = "scenario") -> Scenario:
+    """Validate already-parsed YAML data against the schema.
+
+    Parameters
+    ----------
+    data : Any
+        The object ``yaml.safe_load`` returned.
+    source : str
+        Label used in error messages (the file path).
+    default_name : str
+        Scenario name used when the file has no ``name`` key.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario (``name`` filled in).
+
+    Raises
+    ------
+    ScenarioError
+        With every schema problem, each with its YAML path.
+    """
+    if not isinstance(data, dict):
+        kind = "empty" if data is None else f"a {type(data).__name__}"
+        raise ScenarioError(source, [Problem("", f"the file is {kind}, expected a mapping with "
+                                                 "keys 'system' and 'run'")])
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(source, [_problem(e) for e in exc.errors()]) from None
+    if scenario.name is None:
+        scenario = scenario.model_copy(update={"name": default_name})
+    return scenario
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file (shape only, no FMU needed).
+
+    Parameters
+    ----------
+    path : str or Path
+        The scenario file.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        Unreadable file, malformed YAML (with line and column) or schema problems.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(str(path), [Problem("", f"cannot read the file: {exc.strerror}")]) \
+            from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        what = getattr(exc, "problem", None) or str(exc)
+        raise ScenarioError(str(path), [Problem("", f"malformed YAML, {where}{what}")]) from None
+    stem = "".join(c if c.isalnum() or c in "_.-" else "_" for c in path.stem) or "scenario"
+    return parse_scenario(data, str(path), default_name=stem)

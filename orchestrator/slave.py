@@ -1,0 +1,90 @@
+"""The small slave protocol the master drives.
+
+The master only needs these calls, so an fmpy-backed FMU (:class:`orchestrator.fmu.FmpySlave`)
+and a plain-Python mock in the unit tests are interchangeable. Conventions:
+
+- every call that fails with FMI status Error or Fatal raises
+  :class:`~orchestrator.errors.FmuCallError` (a Warning is not a failure);
+- :meth:`Slave.do_step` *returns* :attr:`StepStatus.DISCARD` for fmi2Discard (the step was not
+  done; the master stops cleanly) and raises for Error/Fatal;
+- values are moved per FMI base type, ``type`` being one of ``"Real"``, ``"Integer"``,
+  ``"Boolean"``, ``"String"``.
+"""
+
+from __future__ import annotations
+
+import enum
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+
+from .plan import Value, VarType
+
+
+class StepStatus(enum.Enum):
+    """Outcome of one doStep that did not raise."""
+
+    OK = "ok"
+    DISCARD = "discard"
+
+
+class SlaveState(enum.Enum):
+    """Life cycle of a slave as the master tracks it (FMI 2.0 Co-Simulation states)."""
+
+    INSTANTIATED = "instantiated"
+    INITIALISING = "initialisation mode"
+    RUNNING = "stepping"
+    DISCARDED = "stepping after a discard"
+    FAILED = "error"
+    TERMINATED = "terminated"
+    FREED = "freed"
+
+
+class Slave(ABC):
+    """One co-simulation slave (an instantiated FMU).
+
+    Attributes
+    ----------
+    name : str
+        Instance name (as in the scenario).
+    state : SlaveState
+        Kept up to date by the implementation.
+    """
+
+    name: str
+    state: SlaveState = SlaveState.INSTANTIATED
+
+    @abstractmethod
+    def setup_experiment(self, start_time: float, stop_time: float | None) -> None:
+        """fmi2SetupExperiment (no tolerance)."""
+
+    @abstractmethod
+    def enter_initialization_mode(self) -> None:
+        """fmi2EnterInitializationMode."""
+
+    @abstractmethod
+    def exit_initialization_mode(self) -> None:
+        """fmi2ExitInitializationMode."""
+
+    @abstractmethod
+    def get(self, var_type: VarType, vrs: Sequence[int]) -> list[Value]:
+        """fmi2Get<type> for the value references ``vrs``."""
+
+    @abstractmethod
+    def set(self, var_type: VarType, vrs: Sequence[int], values: Sequence[Value]) -> None:
+        """fmi2Set<type>."""
+
+    @abstractmethod
+    def do_step(self, time: float, step: float) -> StepStatus:
+        """fmi2DoStep over [time, time + step) with noSetFMUStatePriorToCurrentPoint true."""
+
+    @abstractmethod
+    def terminate(self) -> None:
+        """fmi2Terminate."""
+
+    @abstractmethod
+    def free(self) -> None:
+        """fmi2FreeInstance (and release of the shared library)."""
+
+    def last_message(self) -> str:
+        """The slave's last warning-or-worse log message, to explain a failure ('' if none)."""
+        return ""

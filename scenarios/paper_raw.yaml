@@ -1,0 +1,29 @@
+# The paper's setup taken literally: the paper's box polytope and the raw 1 m step as the
+# controller's reference (no shaping). The design notes expect it to be infeasible at k = 0 and
+# to fall back (status != 0); the summary reports the outcome as it is.
+name: paper_raw
+description: Paper's raw setup (polytope box, reference raw), 1 m step at t = 0, k_Rc = 1.0
+
+system:
+  instances:
+    controller:
+      fmu: ../build/fmus/QMMController.fmu
+      parameters: {polytope: box, reference: raw}
+      inputs: {z_ref: 0.0}
+    plant:
+      fmu: ../build/fmus/SupercavPlant.fmu
+      parameters: {k_Rc: 1.0}
+  connections:
+    - {from: plant.z, to: controller.z}
+    - {from: plant.w, to: controller.w}
+    - {from: plant.theta, to: controller.theta}
+    - {from: plant.q, to: controller.q}
+    - {from: controller.delta_f, to: plant.delta_f}
+    - {from: controller.delta_c, to: plant.delta_c}
+  coupling: {scheme: gauss-seidel, order: [controller, plant]}
+
+run:
+  stop_time: 10.0
+  step_size: 0.008
+  events:
+    - {time: 0.0, set: {controller.z_ref: 1.0}, description: depth step to 1 m}

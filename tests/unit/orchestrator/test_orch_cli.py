@@ -1,0 +1,92 @@
+"""CLI behaviour that needs no FMU binary (modelDescription-only .fmu files are enough)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+from orch_testkit import TINY_XML, fake_fmu
+
+from orchestrator.cli import EXIT_INPUT, EXIT_OK, EXIT_SIMULATION, main
+
+PACKAGE = Path(__file__).resolve().parents[3] / "orchestrator"
+
+SCENARIO = """
+name: tiny
+system:
+  instances:
+    a: {fmu: fmus/Tiny.fmu, parameters: {k: 2.0}}
+run: {stop_time: 0.1}
+"""
+
+
+@pytest.fixture()
+def scenario(tmp_path):
+    (tmp_path / "fmus").mkdir()
+    fake_fmu(tmp_path / "fmus" / "Tiny.fmu", TINY_XML)
+    path = tmp_path / "s.yaml"
+    path.write_text(SCENARIO)
+    return path
+
+
+def test_check_mode_validates_without_running(scenario, capsys):
+    assert main([str(scenario), "--check"]) == EXIT_OK
+    assert "tiny: OK (1 instances, 0 connections, 10 steps of 0.01 s)" in capsys.readouterr().out
+
+
+def test_bad_scenario_is_one_message_no_traceback(scenario, capsys):
+    scenario.write_text(SCENARIO.replace("k: 2.0", "kk: 2.0").replace("0.1}", "-1.0}"))
+    assert main([str(scenario), "--check"]) == EXIT_INPUT
+    err = capsys.readouterr().err
+    assert "error: scenario" in err and "has 2 problems" in err
+    assert "system.instances.a.parameters.kk: a has no variable 'kk'; did you mean 'k'?" in err
+    assert "run.stop_time: stop_time -1 s must be after start_time 0 s" in err
+    assert "Traceback" not in err
+
+
+def test_missing_fmu_names_the_path_and_the_override(scenario, capsys):
+    scenario.write_text(SCENARIO.replace("Tiny.fmu", "Nope.fmu"))
+    assert main([str(scenario), "--check"]) == EXIT_INPUT
+    err = capsys.readouterr().err
+    assert "system.instances.a.fmu: FMU file not found" in err and "--fmu-dir" in err
+
+
+def test_not_a_zip_is_reported(scenario, capsys):
+    (scenario.parent / "fmus" / "Tiny.fmu").write_text("not a zip")
+    assert main([str(scenario), "--check"]) == EXIT_INPUT
+    assert "is not an FMU (not a zip archive)" in capsys.readouterr().err
+
+
+def test_fmu_dir_override_is_used(scenario, tmp_path, capsys):
+    scenario.write_text(SCENARIO.replace("fmus/Tiny.fmu", "../build/fmus/Tiny.fmu"))
+    assert main([str(scenario), "--check"]) == EXIT_INPUT
+    capsys.readouterr()
+    assert main([str(scenario), "--check", "--fmu-dir", str(tmp_path / "fmus")]) == EXIT_OK
+
+
+def test_existing_results_are_not_overwritten(scenario, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "result.csv").write_text("precious")
+    assert main([str(scenario), "--out", str(out)]) == EXIT_INPUT
+    assert "already holds results; pass --force" in capsys.readouterr().err
+    assert (out / "result.csv").read_text() == "precious"
+
+
+def test_fmu_without_binary_fails_at_instantiation_readably(scenario, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main([str(scenario), "--out", str(out), "--quiet"]) == EXIT_SIMULATION
+    err = capsys.readouterr().err
+    assert "a: cannot instantiate" in err and "Traceback" not in err
+    assert (out / "orchestrator.log").is_file()
+
+
+def test_orchestrator_never_imports_the_cores_or_pythonfmu():
+    """ARCHITECTURE.md: the orchestrator only talks FMI (works with anyone's FMUs)."""
+    banned = {"scv_plant", "scv_qmm", "fmu_plant", "fmu_controller", "fmu_common", "pythonfmu"}
+    for path in PACKAGE.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            assert not {n.split(".")[0] for n in names} & banned, path.name
