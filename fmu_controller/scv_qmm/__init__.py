@@ -1,0 +1,22 @@
+"""Quasi-min-max robust MPC core of the supercavitating-vehicle controller (numpy/scipy/cvxpy).
+
+Public API::
+
+    from scv_qmm import ControllerSettings, QMMController, StepResult, Status, SettingsError
+    ctl = QMMController(ControllerSettings())
+    r = ctl.step(t_k, x_meas=(z, w, theta, q), z_ref=1.0)   # command held over [t_k, t_k+Ts)
+
+The package ships its own design model and never imports the plant core.
+
+References
+----------
+.. [1] Predictive control of supercavitating vehicles based on time-delay LPV model.
+.. [2] Y. Lu, Y. Arkun, "Quasi-Min-Max MPC algorithms for LPV systems", Automatica 36 (2000).
+.. [3] M. V. Kothare, V. Balakrishnan, M. Morari, "Robust constrained model predictive
+   control using linear matrix inequalities", Automatica 32 (1996).
+"""
+from .controller import QMMController
+from .settings import ControllerSettings, SettingsError
+from .status import Status, StepResult
+
+__all__ = ["ControllerSettings", "QMMController", "SettingsError", "Status", "StepResult"]

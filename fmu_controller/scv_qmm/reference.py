@@ -1,0 +1,240 @@
+"""Reference shaping: what state/input trajectory the QMM regulates the vehicle to.
+
+Each planner turns the commanded depth ``z_target`` into a :class:`RefPoint` at ``t_k``:
+the applied depth, the state reference ``x_ref`` (4,), the feed-forward input ``u_ff`` (2,)
+(absolute, includes the trim) and the symmetric input margin ``tail`` (2,) that the feedback
+tail ``F x`` may use without exceeding the absolute bounds while the plan lasts.
+
+``"quintic"``    quintic depth profile over ``Tm`` from the current reference (position, rate,
+                 acceleration) to the target; ``x_ref = [z_r, 0, -dz_r/V, -ddz_r/V]`` and the
+                 planing-free feed-forward (qmm-controller.md, "What worked"). Re-planned
+                 whenever the target changes.
+``"rate_limit"`` the applied depth moves toward the target at most ``rate`` [m/s];
+                 ``x_ref = [z_a, 0, 0, 0]``, ``u_ff = u_trim``.
+``"raw"``        ``z_a = z_target`` (the paper's setup).
+The reference governor reuses the constant reference of ``"raw"`` with a depth chosen by
+the controller (it needs the LMI solver, see ``controller.py``).
+
+References
+----------
+.. [1] Predictive control of supercavitating vehicles based on time-delay LPV model.
+.. [2] E. Garone, S. Di Cairano, I. Kolmanovsky, "Reference and command governors for
+   systems with constraints: a survey", Automatica 75 (2017).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .model import DesignModel
+
+__all__ = ["RefPoint", "ConstantPlanner", "RateLimitPlanner", "QuinticPlanner", "govern"]
+
+_N_GRID = 48  # samples of the remaining plan used for the feed-forward peak (tail margin)
+
+
+@dataclass(frozen=True)
+class RefPoint:
+    """Reference at one sample (see module docstring); SI units, angles in rad."""
+
+    z: float
+    x_ref: np.ndarray
+    u_ff: np.ndarray
+    tail: np.ndarray
+
+
+class ConstantPlanner:
+    """Constant depth set point (``"raw"``; also used by the governor)."""
+
+    shape_history = False  # deviations of the whole history from the current set point
+
+    def __init__(self, model: DesignModel, u_max: np.ndarray) -> None:
+        self.model, self.u_max = model, u_max
+        self.tail = np.maximum(u_max - np.abs(model.u_trim), 0.0)
+
+    def point(self, z: float) -> RefPoint:
+        """Reference for the constant depth ``z`` [m]."""
+        return RefPoint(float(z), np.array([z, 0.0, 0.0, 0.0]), self.model.u_trim.copy(),
+                        self.tail.copy())
+
+    def sample(self, t: float, z_target: float, z_meas: float) -> RefPoint:
+        """Reference at ``t`` [s] for the target depth [m] (measured depth unused)."""
+        return self.point(z_target)
+
+    def get_state(self) -> dict:
+        return {}
+
+    def set_state(self, st: dict) -> None:
+        pass
+
+
+class RateLimitPlanner(ConstantPlanner):
+    """Depth reference moving toward the target at most ``rate`` [m/s] (starts at z_meas)."""
+
+    def __init__(self, model: DesignModel, u_max: np.ndarray, rate: float, Ts: float) -> None:
+        super().__init__(model, u_max)
+        self.step_max = rate * Ts
+        self.z_a: float | None = None
+
+    def sample(self, t: float, z_target: float, z_meas: float) -> RefPoint:
+        if self.z_a is None:
+            self.z_a = float(z_meas)
+        self.z_a += float(np.clip(z_target - self.z_a, -self.step_max, self.step_max))
+        return self.point(self.z_a)
+
+    def get_state(self) -> dict:
+        return {"z_a": self.z_a}
+
+    def set_state(self, st: dict) -> None:
+        self.z_a = None if st["z_a"] is None else float(st["z_a"])
+
+
+class QuinticPlanner:
+    """Quintic depth transitions with the matching state reference and feed-forward.
+
+    Parameters
+    ----------
+    model : DesignModel
+        Design model (speed, trim, planing-free feed-forward).
+    u_max : ndarray, shape (2,)
+        Absolute deflection bounds [rad].
+    Tm : float
+        Transition duration [s].
+    """
+
+    shape_history = True  # delayed deviations use the stored reference history
+
+    def __init__(self, model: DesignModel, u_max: np.ndarray, Tm: float) -> None:
+        self.model, self.u_max, self.Tm = model, u_max, Tm
+        self.t0 = 0.0
+        self.coef: np.ndarray | None = None  # z(t0 + s) = sum coef[j] s^j, s in [0, Tm]
+        self.target: float | None = None
+        self._set_coef(None)
+
+    def _derivs(self, t: np.ndarray | float) -> np.ndarray:
+        """``[z, dz, ddz, dddz]`` of the current plan at ``t``, shape (4,) + shape(t).
+
+        The plan is held at its end point after ``t0 + Tm``.
+        """
+        c = self.coef
+        s = np.clip(np.asarray(t, dtype=float) - self.t0, 0.0, self.Tm)
+        P = np.polynomial.polynomial
+        out = np.array([P.polyval(s, c), P.polyval(s, self._d1), P.polyval(s, self._d2),
+                        P.polyval(s, self._d3)])
+        after = np.asarray(t, dtype=float) - self.t0 >= self.Tm
+        out[1:] = np.where(after, 0.0, out[1:])
+        return out
+
+    def _plan(self, t: float, z0: float, v0: float, a0: float, z1: float) -> None:
+        T = self.Tm
+        Ms = np.array([[T**3, T**4, T**5], [3 * T**2, 4 * T**3, 5 * T**4],
+                       [6 * T, 12 * T**2, 20 * T**3]])
+        rhs = np.array([z1 - z0 - v0 * T - 0.5 * a0 * T**2, -v0 - a0 * T, -a0])
+        self._set_coef(np.concatenate([[z0, v0, 0.5 * a0], np.linalg.solve(Ms, rhs)]))
+        self.t0, self.target = float(t), float(z1)
+
+    def _set_coef(self, c: np.ndarray | None) -> None:
+        self.coef = c
+        if c is not None:
+            P = np.polynomial.polynomial
+            self._d1, self._d2, self._d3 = P.polyder(c, 1), P.polyder(c, 2), P.polyder(c, 3)
+
+    def _ref(self, der: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """State reference and feed-forward from ``[z, dz, ddz, dddz]`` (any trailing shape)."""
+        V = self.model.V
+        q_r, dq_r = -der[2] / V, -der[3] / V
+        x_ref = np.array([der[0], np.zeros_like(der[0]), -der[1] / V, q_r])
+        return x_ref, self.model.feed_forward(q_r, dq_r)
+
+    def sample(self, t: float, z_target: float, z_meas: float) -> RefPoint:
+        """Reference at ``t`` [s]; re-plans when ``z_target`` [m] changes."""
+        if self.coef is None:
+            self._plan(t, z_meas, 0.0, 0.0, z_target)
+        elif z_target != self.target:
+            der = self._derivs(t)
+            self._plan(t, der[0], der[1], der[2], z_target)
+        der = self._derivs(t)
+        x_ref, u_ff = self._ref(der)
+        return RefPoint(float(der[0]), x_ref, u_ff, self._tail(t))
+
+    def _tail(self, t: float) -> np.ndarray:
+        """Margin ``u_max - max |u_ff|`` over the rest of the plan (trim afterwards)."""
+        peak = np.abs(self.model.u_trim)
+        t_end = self.t0 + self.Tm
+        if t < t_end:
+            u_ff = self._ref(self._derivs(np.linspace(t, t_end, _N_GRID)))[1]
+            peak = np.maximum(peak, np.abs(u_ff).max(axis=1))
+        return np.maximum(self.u_max - peak, 0.0)
+
+    def get_state(self) -> dict:
+        return {"t0": self.t0, "target": self.target,
+                "coef": None if self.coef is None else [float(c) for c in self.coef]}
+
+    def set_state(self, st: dict) -> None:
+        self.t0 = float(st["t0"])
+        self.target = None if st["target"] is None else float(st["target"])
+        coef = None if st["coef"] is None else np.array(st["coef"], dtype=float)
+        if coef is not None and coef.shape != (6,):
+            raise ValueError("quintic planner state: 'coef' must have 6 entries")
+        self._set_coef(coef)
+
+
+def govern(target: float, last: float, attempt: Callable[[float], tuple[bool, Any]],
+           iters: int, retreat: float | None = None, min_fraction: float = 1e-6) -> Any:
+    """Reference governor: the largest certified step from ``last`` toward ``target``.
+
+    Try the full ``target``; if it is not certified, try ``last`` (the previously applied
+    reference) and bisect ``iters`` times between the two. If ``last`` is not certified from
+    the current state either (model mismatch near the boundary), retreat: try ``retreat``
+    (the measured depth) and bisect from there toward ``last``; if that fails too, the failed
+    attempt at ``last`` is returned for the fallback. The
+    bisection runs on the logarithm of the step fraction ``(z - last) / (target - last)`` in
+    ``[min_fraction, 1]``: the certified step per sample is typically 1e-3 of the remaining
+    distance, which a linear bisection with 8 steps (resolution 1/256) cannot resolve.
+
+    Parameters
+    ----------
+    target, last : float
+        Commanded and previously applied depth [m].
+    attempt : callable
+        ``attempt(z) -> (certified, payload)`` solves the QMM problem for set point ``z``.
+    iters : int
+        Bisection steps.
+    retreat : float, optional
+        Depth to fall back to when ``last`` is not certified [m].
+    min_fraction : float
+        Smallest step fraction tried.
+
+    Returns
+    -------
+    object
+        The payload of the applied set point (or of the failed ``last`` attempt).
+    """
+    ok, best = attempt(target)
+    if ok or last == target:
+        return best
+    ok, best = attempt(last)
+    if ok:
+        return _bisect(last, target, best, attempt, iters, min_fraction)
+    if retreat is None or retreat == last:
+        return best
+    ok, cand = attempt(retreat)
+    return _bisect(retreat, last, cand, attempt, iters, min_fraction) if ok else best
+
+
+def _bisect(z_ok: float, z_bad: float, best: Any, attempt: Callable, iters: int,
+            min_fraction: float) -> Any:
+    """Log-scale bisection of the step from a certified ``z_ok`` toward ``z_bad``."""
+    lo, hi = math.log(min_fraction), 0.0
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        ok, cand = attempt(z_ok + (z_bad - z_ok) * math.exp(mid))
+        if ok:
+            best, lo = cand, mid
+        else:
+            hi = mid
+    return best

@@ -1,0 +1,88 @@
+"""Status codes and the per-sample result of the controller.
+
+References
+----------
+.. [1] Predictive control of supercavitating vehicles based on time-delay LPV model.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+__all__ = ["Status", "StepResult"]
+
+
+class Status(IntEnum):
+    """What produced the command of a sample.
+
+    ``CERTIFIED`` (0)
+        The QMM solution passed the certificate; the command is ``u_ff + u(k|k)``.
+    ``FALLBACK_INFEASIBLE`` (1)
+        The solver proved (17)-(20) infeasible for this sample (for the governor: even at the
+        last applied reference). Command: the fallback law (``fallback`` setting): the last
+        certified feedback ``sat(u_ff + F x_dev(k))`` or ``u_ff``.
+    ``FALLBACK_UNCERTIFIED`` (2)
+        Solver failure, iteration limit, numerical error, or a returned solution that fails
+        the certificate. Command: the fallback law as for 1.
+    ``BAD_INPUT`` (3)
+        Non-finite or malformed measurement, reference, time or scheduling input. Command:
+        the previous command (trim/feed-forward before the first one); the history is
+        extended with the last valid measurement.
+    ``NO_GAIN`` (4)
+        A fallback was needed but no certified gain exists yet. Command: ``sat(u_ff)``
+        (trim, plus the quintic feed-forward when that reference is used).
+    """
+
+    CERTIFIED = 0
+    FALLBACK_INFEASIBLE = 1
+    FALLBACK_UNCERTIFIED = 2
+    BAD_INPUT = 3
+    NO_GAIN = 4
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Outcome of one controller sample (SI units, angles in rad).
+
+    Attributes
+    ----------
+    u : ndarray, shape (2,)
+        Absolute command ``[delta_f, delta_c]`` [rad] (trim and feed-forward included), to be
+        held over ``[t_k, t_k + Ts)``; always finite and within ``+-u_max``.
+    status : int
+        A :class:`Status` value.
+    gamma : float
+        QMM performance bound of this sample; 0.0 when the sample is not certified.
+    solve_time : float
+        Wall time of the whole step [s].
+    z_ref_applied : float
+        Depth reference actually used at this sample [m].
+    governed : bool
+        True when the applied reference differs from the commanded one (shaped or governed).
+    solves : int
+        Number of QMM problems solved in this sample (governor: up to ``governor_iters + 2``).
+    iterations : int
+        Total solver iterations of this sample.
+    pi : tuple of float
+        Scheduling parameters ``(pi1, pi3)`` used (after clipping to the polytope).
+    detail : str
+        Solver status / certificate reason of the last solve (for logs).
+    """
+
+    u: np.ndarray
+    status: int
+    gamma: float
+    solve_time: float
+    z_ref_applied: float
+    governed: bool
+    solves: int
+    iterations: int
+    pi: tuple
+    detail: str = ""
+
+    @property
+    def used_fallback(self) -> bool:
+        """True when the command did not come from a certified solution."""
+        return self.status != Status.CERTIFIED
