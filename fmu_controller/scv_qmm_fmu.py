@@ -77,6 +77,14 @@ VARIABLES = (
          ("quintic", "rate_limit", "governor", "raw")),
     _str("scheduling", _S.scheduling, "where pi1/pi3 come from: 'measured' (own cavity model) or 'input'",
          ("measured", "input")),
+    _str("fallback", _S.fallback, "law when a sample is not certified: last_gain (saturated F x) or trim",
+         ("last_gain", "trim")),
+    _str("mode", _S.mode, "online mode: 'exact' solves the LMIs every sample", ("exact",)),
+    VarSpec("initial_gain", "Boolean", "parameter", "fixed", _S.initial_gain, None,
+            "certify a fallback gain at initialisation so 'last_gain' has one from k = 0"),
+    VarSpec("governor_iters", "Integer", "parameter", "fixed", _S.governor_iters, None,
+            "bisection steps of the reference governor"),
+    _par("k_Rc", _S.k_Rc, "1", "cavity-radius scale assumed by the design model", 0.0),
     _par("Tm", _S.Tm, "s", "manoeuvre time of the quintic reference", 0.0),
     _par("rate", _S.rate, "m/s", "rate limit of the rate-limited reference", 0.0),
     _par("V", _S.V, "m/s", "design-model forward speed", 0.0),
@@ -90,7 +98,8 @@ VARIABLES = (
     _par("g", _S.g, "m/s2", "design-model gravitational acceleration"),
 )
 
-_SETTING_NAMES = ("Ts", "u_max", "polytope", "reference", "scheduling", "Tm", "rate",
+_SETTING_NAMES = ("Ts", "u_max", "polytope", "reference", "scheduling", "fallback", "mode",
+                  "initial_gain", "governor_iters", "k_Rc", "Tm", "rate",
                   "V", "L", "R", "Rn", "m", "n", "sigma", "Cx0", "g")
 
 

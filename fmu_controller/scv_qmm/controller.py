@@ -109,6 +109,10 @@ class QMMController:
         self._u_last: np.ndarray | None = None
         self.counts = {s.name: 0 for s in Status}
 
+    def initial_command(self) -> np.ndarray:
+        """Command before the first sample: the trim, saturated to ``u_max`` [rad], shape (2,)."""
+        return np.clip(self.model.u_trim, -self.u_max, self.u_max)
+
     def step(self, t: float, x_meas: object, z_ref: float, pi: object = None) -> StepResult:
         """One controller sample.
 

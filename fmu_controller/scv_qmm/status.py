@@ -33,6 +33,9 @@ class Status(IntEnum):
     ``NO_GAIN`` (4)
         A fallback was needed but no certified gain exists yet. Command: ``sat(u_ff)``
         (trim, plus the quintic feed-forward when that reference is used).
+    ``NOT_STARTED`` (5)
+        No sample computed yet (the FMU's outputs between initialisation and the first
+        doStep). Command: the trim, saturated.
     """
 
     CERTIFIED = 0
@@ -40,6 +43,7 @@ class Status(IntEnum):
     FALLBACK_UNCERTIFIED = 2
     BAD_INPUT = 3
     NO_GAIN = 4
+    NOT_STARTED = 5
 
 
 @dataclass(frozen=True)
