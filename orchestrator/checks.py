@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .errors import Problem, ScenarioError
-from .plan import (STEP_TOL, Assignment, FmuInfo, Link, MasterConfig, RunPlan, TimedEvent,
+from .plan import (STEP_TOL, Assignment, FmuInfo, Link, MasterConfig, RunPlan, StopWhen, TimedEvent,
                    Value, VarRef, convert_value, steps_of)
 from .schema import METRIC_SIGNALS, Scenario, suggest
 
@@ -311,6 +311,23 @@ def _check_events(c: _Checker, step: float, n_steps: int,
     return sorted(events, key=lambda e: e.step)
 
 
+def _check_stop_conditions(c: _Checker) -> list[StopWhen]:
+    """Stop conditions: the signal exists and is a number."""
+    out: list[StopWhen] = []
+    for i, cond in enumerate(c.scenario.run.stop_when):
+        path = f"run.stop_when[{i}].signal"
+        found = c.lookup(path, cond.signal)
+        if found is None:
+            continue
+        if found[1].type == "String":
+            c.fail(path, f"{cond.signal} is a String; a stop condition needs a number")
+            continue
+        kind, value = next((k, v) for k, v in (("above", cond.above), ("below", cond.below),
+                                               ("abs_above", cond.abs_above)) if v is not None)
+        out.append(StopWhen(found[1], kind, float(value), cond.reason))
+    return out
+
+
 def _check_signals(c: _Checker, connected: dict[str, int]) -> tuple[list[VarRef],
                                                                      dict[str, VarRef]]:
     """Recorded signals (default: outputs + unconnected inputs) and the metrics signals."""
@@ -390,12 +407,14 @@ def build_plan(scenario: Scenario, source: str, paths: dict[str, Path],
     n_steps, multiples = _check_time(c, step)
     events = _check_events(c, step, n_steps, connected)
     record, metrics = _check_signals(c, connected)
+    stop_when = _check_stop_conditions(c)
     if c.problems:
         raise ScenarioError(source, sorted(c.problems, key=_rank))
     config = MasterConfig(
         start_time=scenario.run.start_time, step_size=step, n_steps=n_steps, order=order,
         scheme=scenario.system.coupling.scheme, links=tuple(links), multiples=multiples,
-        pre_init=tuple(pre_init), init=tuple(init), events=tuple(events))
+        pre_init=tuple(pre_init), init=tuple(init), events=tuple(events),
+        stop_when=tuple(stop_when))
     fmus = tuple(FmuInfo(inst, str(paths[inst]), md.modelName or "", md.guid or "",
                          md.coSimulation.modelIdentifier, scenario.system.instances[inst].logging,
                          md.generationTool or "")

@@ -51,7 +51,8 @@ class StopInfo:
     instance : str or None
         Instance that failed (None when interrupted).
     status : str
-        ``discard``, ``error``, ``fatal`` or ``interrupted``.
+        ``discard``, ``error``, ``fatal``, ``interrupted`` or ``condition`` (a scenario stop
+        condition was met: a requested end, not a failure).
     function : str
         FMI function (``fmi2DoStep``...) or empty.
     phase : str
@@ -236,15 +237,30 @@ class Master:
         for obs in self.observers:
             obs.on_sample(k, self._now)
 
+    def _check_stop(self, values: np.ndarray) -> StopInfo | None:
+        if not self.config.stop_when:
+            return None
+        self._stop_sampler.read(values)
+        for cond, value in zip(self.config.stop_when, values):
+            if cond.violated(float(value)):
+                return StopInfo(self._now, cond.ref.instance, "condition", "", "step",
+                                cond.describe(float(value)))
+        return None
+
     def _loop(self) -> tuple[int, StopInfo | None]:
         cfg = self.config
         events = list(cfg.events)
+        self._stop_sampler = self.sampler([c.ref for c in cfg.stop_when])
+        watched = np.zeros(len(cfg.stop_when))
         for k in range(cfg.n_steps):
             self._k, self._now = k, cfg.time_at(k)
             t = self._now
             while events and events[0].step <= k:
                 self._assign(events.pop(0).assignments)
             self._sample(k)
+            stop = self._check_stop(watched)
+            if stop is not None:
+                return k, stop
             stepping = [n for n in cfg.order if k % cfg.multiple(n) == 0]
             if cfg.scheme == "jacobi":
                 snapshot = {n: self._read_inputs(n) for n in stepping}

@@ -109,6 +109,44 @@ class TimedEvent:
 
 
 @dataclass(frozen=True)
+class StopWhen:
+    """A checked stop condition: end the run when ``ref`` crosses ``threshold``.
+
+    Attributes
+    ----------
+    ref : VarRef
+        Watched signal.
+    kind : {"above", "below", "abs_above"}
+        Comparison.
+    threshold : float
+        Bound.
+    reason : str
+        Text for the summary.
+    """
+
+    ref: VarRef
+    kind: str
+    threshold: float
+    reason: str = ""
+
+    def violated(self, value: float) -> bool:
+        """True when ``value`` is past the bound (NaN counts as past it)."""
+        if value != value:
+            return True
+        if self.kind == "above":
+            return value > self.threshold
+        if self.kind == "below":
+            return value < self.threshold
+        return abs(value) > self.threshold
+
+    def describe(self, value: float) -> str:
+        """One line: which signal, which bound, the value, the reason."""
+        op = {"above": ">", "below": "<", "abs_above": "|.| >"}[self.kind]
+        text = f"stop condition {self.ref.key} {op} {self.threshold:g} met ({self.ref.key} = {value:.6g})"
+        return text + (f": {self.reason}" if self.reason else "")
+
+
+@dataclass(frozen=True)
 class MasterConfig:
     """Everything the master loop needs.
 
@@ -134,6 +172,8 @@ class MasterConfig:
         Values set in initialisation mode (parameters with initial="exact", input starts).
     events : tuple of TimedEvent
         Sorted by step.
+    stop_when : tuple of StopWhen
+        Checked at every communication point, after the observers sampled it.
     """
 
     start_time: float
@@ -146,6 +186,7 @@ class MasterConfig:
     pre_init: tuple[Assignment, ...] = ()
     init: tuple[Assignment, ...] = ()
     events: tuple[TimedEvent, ...] = ()
+    stop_when: tuple[StopWhen, ...] = ()
 
     @property
     def stop_time(self) -> float:

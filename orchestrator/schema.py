@@ -20,7 +20,8 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
+                      model_validator)
 
 from .errors import Problem, ScenarioError
 
@@ -115,6 +116,29 @@ class RecordSpec(_Section):
     """Write every n-th communication point (the last point is always written)."""
 
 
+class StopCondition(_Section):
+    """End the run early, cleanly, when a signal leaves a bound (checked at every t_k).
+
+    Exactly one of ``above``, ``below``, ``abs_above`` is given. A run ended this way is not
+    an error: the results up to that point are written and the summary says why.
+    """
+
+    signal: str
+    """``instance.variable`` (a number)."""
+    above: Seconds | None = None
+    below: Seconds | None = None
+    abs_above: Seconds | None = None
+    reason: str = ""
+    """Shown in the summary and on the console (e.g. "left the model's validity range")."""
+
+    @model_validator(mode="after")
+    def _one_bound(self) -> "StopCondition":
+        given = [b for b in (self.above, self.below, self.abs_above) if b is not None]
+        if len(given) != 1:
+            raise ValueError("give exactly one of above, below, abs_above")
+        return self
+
+
 class RunSpec(_Section):
     """How it is simulated: time span, step, events, recording, output folder."""
 
@@ -124,6 +148,8 @@ class RunSpec(_Section):
     """Base communication step h [s]; default: the FMUs' DefaultExperiment stepSize, else 0.008."""
     events: list[EventSpec] = []
     record: RecordSpec = RecordSpec()
+    stop_when: list[StopCondition] = []
+    """Conditions that end the run early (see :class:`StopCondition`)."""
     output: str | None = None
     """Results folder (relative to the current directory); default ``results/<name>``."""
 

@@ -27,3 +27,8 @@ run:
   step_size: 0.008
   events:
     - {time: 0.0, set: {controller.z_ref: 1.0}, description: depth step to 1 m}
+  # The raw setup diverges; stop once the vehicle is far outside the model's range instead of
+  # integrating to astronomic numbers (a requested end: exit 0, summary.stopped says why).
+  stop_when:
+    - {signal: plant.z, abs_above: 10.0, reason: "depth beyond 10 m: diverged"}
+    - {signal: plant.theta, abs_above: 0.5, reason: "pitch beyond 0.5 rad: outside the small-angle model"}

@@ -1,7 +1,7 @@
 """System tests: every shipped paper scenario through ``orchestrate.py`` against its reference.
 
-FMUs: taken from ``$SCV_FMU_DIR`` if set, else ``build/fmus/`` (``python build_fmus.py``); the
-tests skip, saying so, when ``SupercavPlant.fmu`` or ``QMMController.fmu`` is missing. Each
+FMUs: the session fixture ``fmu_dir`` (``$SCV_FMU_DIR`` when it holds both FMUs, else a fresh
+build into a temporary folder). Each
 scenario runs once, in a subprocess (pythonfmu FMUs run in the host interpreter).
 
 References: ``tests/system/reference/<name>.csv`` and ``<name>.summary.json``, compared with
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -39,20 +38,10 @@ REGENERATE = ("python -m orchestrator.reference scenarios/{name}.yaml --fmu-dir 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 
 
-def fmu_dir() -> Path | None:
-    """The FMU folder, or None when the FMUs are not built."""
-    env = os.environ.get("SCV_FMU_DIR", "").strip()
-    folder = Path(env) if env else REPO / "build" / "fmus"
-    return folder if all((folder / f).is_file() for f in FMU_FILES) else None
-
-
 @pytest.fixture(scope="module", params=SCENARIOS)
-def run(request, tmp_path_factory):
+def run(request, tmp_path_factory, fmu_dir):
     """Run one scenario; returns (name, completed process, output folder, summary)."""
-    folder = fmu_dir()
-    if folder is None:
-        pytest.skip(f"FMUs not built ({', '.join(FMU_FILES)} missing): run `python build_fmus.py`"
-                    " or set SCV_FMU_DIR")
+    folder = fmu_dir
     name = request.param
     out = tmp_path_factory.mktemp(name) / "out"
     proc = subprocess.run(
@@ -94,9 +83,8 @@ def test_shaped_scenarios_settle_within_the_deflection_limits(run):
 def test_result_matches_the_reference_csv(run):
     name, _, out, _ = run
     ref = REFERENCE / f"{name}.csv"
-    if not ref.is_file():
-        pytest.skip(f"no reference {ref.relative_to(REPO)}; create it explicitly with "
-                    f"`{REGENERATE.format(name=name)}`")
+    assert ref.is_file(), (f"no reference {ref.relative_to(REPO)}; create it explicitly with "
+                           f"`{REGENERATE.format(name=name)}`")
     problems = compare_csv(out / "result.csv", ref, CSV_TOL, DEFAULT_IGNORE)
     assert not problems, "\n".join(problems)
 
@@ -110,9 +98,8 @@ def _close(a, b, abs_tol):
 def test_summary_matches_the_reference_summary(run):
     name, _, _, summary = run
     ref_path = REFERENCE / f"{name}.summary.json"
-    if not ref_path.is_file():
-        pytest.skip(f"no reference {ref_path.relative_to(REPO)}; create it explicitly with "
-                    f"`{REGENERATE.format(name=name)}`")
+    assert ref_path.is_file(), (f"no reference {ref_path.relative_to(REPO)}; create it "
+                                f"explicitly with `{REGENERATE.format(name=name)}`")
     ref = json.loads(ref_path.read_text())
     assert summary["completed"] == ref["completed"]
     assert summary["final_time_s"] == pytest.approx(ref["final_time_s"])
