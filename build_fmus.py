@@ -7,7 +7,12 @@ For each FMU the build
 3. completes the modelDescription pythonfmu writes: UnitDefinitions and units, min/max/nominal,
    descriptions, Outputs without direct feed-through, InitialUnknowns, generation tool and git
    version,
-4. checks the result with ``fmpy.validate_fmu`` and fails the build on any problem.
+4. puts the C shim (``fmu_common/shim/``, compiled with gcc by ``buildtools.shim``) in front of
+   pythonfmu's Linux binary: FMI call sequence and argument rules, fmi2Error instead of fmi2Fatal,
+   resource-URI normalisation (docs/fmi-import.md),
+5. checks the result with ``fmpy.validate_fmu`` and fails the build on any problem,
+6. unless ``--only`` is given, writes FMI cross-check artefacts (``crosscheck/<Model>/``) and the
+   SSP package of the closed loop (``SupercavClosedLoop.ssp``) into the output folder.
 """
 from __future__ import annotations
 
@@ -21,6 +26,10 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
+
+from buildtools.crosscheck import CrossCheckError, write_crosscheck  # [interop]
+from buildtools.shim import ShimError, shim_fmu  # [interop]
+from buildtools.ssp import SspError, write_closed_loop_ssp  # [interop]
 
 ROOT = Path(__file__).resolve().parent
 
@@ -69,7 +78,9 @@ def stage(recipe: FmuRecipe, where: Path) -> Path:
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
     shutil.copy2(recipe.script, where / recipe.script.name)
     shutil.copytree(recipe.core, where / recipe.core.name, ignore=ignore)
-    shutil.copytree(ROOT / "fmu_common", where / recipe.fmi_package, ignore=ignore)
+    # [interop] the C shim's sources (fmu_common/shim/) are compiled by buildtools.shim, not vendored
+    shutil.copytree(ROOT / "fmu_common", where / recipe.fmi_package,
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "shim"))
     for extra in recipe.resources:
         target = where / Path(extra).name
         if Path(extra).is_dir():
@@ -159,6 +170,11 @@ def build_one(recipe: FmuRecipe, out_dir: Path, version: str) -> Path:
                 if item.filename == "modelDescription.xml":
                     data = complete_model_description(data.decode("utf-8"), variables, version)
                 dst.writestr(item, data)
+    # [interop] put the C shim in front of pythonfmu's Linux binary (buildtools/shim.py)
+    try:
+        shim_fmu(target)
+    except ShimError as exc:
+        raise BuildError(f"{recipe.model}: {exc}") from exc
     validate(target)
     return target
 
@@ -187,7 +203,11 @@ def main(argv: list | None = None) -> int:
                 continue
             path = build_one(recipe, args.out, version)
             print(f"built {path}")
-    except BuildError as exc:
+        if not args.only:  # [interop] FMI cross-check artefacts and the SSP of the closed loop
+            for folder in write_crosscheck(args.out, args.out / "crosscheck"):
+                print(f"cross-check {folder}")
+            print(f"built {write_closed_loop_ssp(args.out)}")
+    except (BuildError, CrossCheckError, SspError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     return 0

@@ -150,8 +150,13 @@ d = Driver(sys.argv[1], "bad")
     ("d.init(R=0.2)", "R"),
 ])
 def test_bad_input_is_discarded_with_a_named_reason(fmu_dir, setup, expect):
-    code = BAD + setup + """
-status = d.step(0.0, 0.008)
+    code = BAD + """
+from fmpy.fmi1 import FMICallException
+try:
+    """ + setup + """
+    status = d.step(0.0, 0.008)
+except FMICallException as exc:   # the shim refuses the offending call itself
+    status = exc.status
 z = d.get("z", "w", "theta", "q")
 emit({"status": status, "finite": all(math.isfinite(v) for v in z)})
 """
