@@ -46,10 +46,17 @@ class Solution:
     Y: np.ndarray
     X: np.ndarray
 
+    def __post_init__(self) -> None:
+        # One memory layout for every array, whether it came from the solver or from a saved
+        # state: BLAS picks its kernel (and so the rounding) by layout, and a restored FMU
+        # state must replay bit-exactly.
+        for name in ("u", "Q", "W", "Y", "X"):
+            object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name), dtype=float))
+
     @property
     def F(self) -> np.ndarray:
-        """State feedback ``F = Y Q^-1``, shape (2, 4) [rad per SI state unit]."""
-        return np.linalg.solve(self.Q.T, self.Y.T).T
+        """State feedback ``F = Y Q^-1``, shape (2, 4) [rad per SI state unit] (C order)."""
+        return np.ascontiguousarray(np.linalg.solve(self.Q.T, self.Y.T).T)
 
 
 @dataclass(frozen=True)
