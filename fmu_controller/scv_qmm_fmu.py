@@ -12,8 +12,10 @@ a Gauss-Seidel master (controller, then plant) so the command computed from y(t_
 refused (fmi2Discard with a logged reason). After initialisation, before the first sample, the
 outputs hold the trim command with status ``NOT_STARTED``.
 
-Non-finite measurements are passed to the core, which answers with its documented bounded
-fallback command and status (never NaN); a non-finite z_ref is refused when set.
+Non-finite inputs: on Linux the FMU's C shim refuses a non-finite value at fmi2SetReal with
+fmi2Error (the value is not taken). Where the shim is absent (pythonfmu's win64 binary), a
+non-finite measurement reaches the core, which answers with its documented bounded command and
+status BAD_INPUT (never NaN); a non-finite z_ref is refused by the Python layer.
 """
 from __future__ import annotations
 
