@@ -126,6 +126,7 @@ class QuinticPlanner:
         out = np.array([P.polyval(s, c), P.polyval(s, self._d1), P.polyval(s, self._d2),
                         P.polyval(s, self._d3)])
         after = np.asarray(t, dtype=float) - self.t0 >= self.Tm
+        out[0] = np.where(after, self.target, out[0])  # exactly the target, not polyval's roundoff
         out[1:] = np.where(after, 0.0, out[1:])
         return out
 

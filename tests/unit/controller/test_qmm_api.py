@@ -105,8 +105,8 @@ def test_step_never_raises_even_if_the_solver_does(monkeypatch):
 
 
 def test_status_enum_values():
-    assert [int(s) for s in Status] == [0, 1, 2, 3, 4]
-    assert Status.CERTIFIED == 0 and Status.NO_GAIN == 4
+    assert [int(s) for s in Status] == [0, 1, 2, 3, 4, 5]
+    assert Status.CERTIFIED == 0 and Status.NO_GAIN == 4 and Status.NOT_STARTED == 5
 
 
 def test_result_is_frozen_and_complete(ctl):
