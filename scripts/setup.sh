@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Create (or refresh) the project's virtual environment in .venv with everything it needs.
-# Idempotent: re-running only reinstalls when pyproject.toml changed.
+# Idempotent: re-running only reinstalls when pyproject.toml or constraints.txt changed.
+# constraints.txt pins the versions the reference results and measurements were made with
+# (pyproject.toml keeps the ranges the code supports); SCV_UNPINNED=1 installs without it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
@@ -9,11 +11,13 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 stamp=.venv/.supercav-installed
-want=$(sha256sum pyproject.toml | cut -d' ' -f1)
+want=$(cat pyproject.toml constraints.txt | sha256sum | cut -d' ' -f1)
+pins=(-c constraints.txt)
+if [ "${SCV_UNPINNED:-0}" = 1 ]; then pins=(); want="$want-unpinned"; fi
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
-  echo "setup: installing dependencies (pip install -e .[test])"
+  echo "setup: installing dependencies (pip install -e .[test] ${pins[*]})"
   .venv/bin/python -m pip install --quiet --upgrade pip
-  .venv/bin/python -m pip install --quiet -e ".[test]"
+  .venv/bin/python -m pip install --quiet -e ".[test]" "${pins[@]}"
   echo "$want" > "$stamp"
 fi
 .venv/bin/python -c "import fmpy, pythonfmu, cvxpy, clarabel, numpy, scipy; print('setup: environment ready')"
