@@ -14,6 +14,7 @@ References
 """
 from __future__ import annotations
 
+import importlib
 import math
 import time
 
@@ -23,6 +24,7 @@ from .certificate import Certificate, Solution, certify
 from .exact import ExactStrategy, SolveOutcome, SolveRequest
 from .model import DesignModel
 from .polytope import Polytope
+from .realtime import RealtimeStrategy
 from .reference import ConstantPlanner, QuinticPlanner, RateLimitPlanner, RefPoint, govern
 from .settings import ControllerSettings, SettingsError
 from .state import decode_state, encode_state
@@ -30,10 +32,18 @@ from .status import Status, StepResult
 
 __all__ = ["QMMController", "STRATEGIES"]
 
-STRATEGIES = {"exact": ExactStrategy}
+STRATEGIES = {"exact": ExactStrategy, "realtime": RealtimeStrategy,
+              "realtime_augmented": RealtimeStrategy,
+              "exact_augmented": ExactStrategy}
 """Solver strategy per ``ControllerSettings.mode``: ``from_settings(settings, vertices)`` and
 ``solve(request, previous_solution, check) -> (SolveOutcome, Certificate | None)``, plus the
 attributes ``Q1h``, ``Rh``, ``Nb`` used by the certificate."""
+
+CONTROLLERS = {"augmented": "augmented_controller.AugmentedController",
+               "realtime_augmented": "augmented_controller.ExactAugmentedController",
+               "exact_augmented": "augmented_controller.ExactAugmentedController"}
+"""``mode`` values served by a subclass of :class:`QMMController` ("module.Class" in this
+package, imported on first use): ``QMMController(settings)`` returns an instance of it."""
 
 _STATE_KEYS = ("k", "xh", "rh", "planner", "gov_z", "F", "gamma", "u_last", "counts", "sol")
 _SOL_FIELDS = (("gamma", ()), ("u", (2,)), ("Q", (4, 4)), ("W", None), ("Y", (2, 4)),
@@ -41,7 +51,7 @@ _SOL_FIELDS = (("gamma", ()), ("u", (2,)), ("Q", (4, 4)), ("W", None), ("Y", (2,
 
 
 class QMMController:
-    """Quasi-min-max robust MPC of the supercavitating vehicle (exact online mode).
+    """Quasi-min-max robust MPC of the supercavitating vehicle (online mode per ``settings.mode``).
 
     Parameters
     ----------
@@ -59,11 +69,20 @@ class QMMController:
         The controller's own design model.
     polytope : Polytope
         Vertex set with the discrete vertex models.
-    strategy : ExactStrategy
-        Solver strategy of ``settings.mode``.
+    strategy : RealtimeStrategy or ExactStrategy
+        Solver strategy of ``settings.mode`` (:data:`STRATEGIES`).
     build_time : float
         Wall time of the construction [s].
     """
+
+    def __new__(cls, settings: ControllerSettings | None = None) -> "QMMController":
+        """Dispatch the modes of :data:`CONTROLLERS` to their subclass."""
+        mode = getattr(settings, "mode", None)
+        target = CONTROLLERS.get(mode) if cls is QMMController and isinstance(mode, str) else None
+        if target is not None:
+            module, name = target.rsplit(".", 1)
+            cls = getattr(importlib.import_module(f".{module}", __package__), name)
+        return super().__new__(cls)
 
     def __init__(self, settings: ControllerSettings | None = None) -> None:
         t0 = time.perf_counter()
@@ -273,6 +292,7 @@ class QMMController:
             req = self._request(ref, current)
             outcome, cert = self._solve(req)
             solves, iters = 1, outcome.iterations
+        self._ref_k = ref  # the sample's reference point (used by the augmented subclasses)
         xs0 = self._xh[0] - (self._rh[0] if self.planner.shape_history else ref.x_ref)
         if cert is not None and cert.ok:
             sol = outcome.solution
@@ -314,7 +334,8 @@ class QMMController:
             return certify(sol, req.xs, req.current, self.vertices, st.Q1h, st.Rh, st.Nb,
                            req.u_lo, req.u_hi, req.tail, self.settings.cert_tol)
 
-        if float(np.linalg.norm(np.concatenate(req.xs) * np.tile(st.Dx, self.d + 1))) \
+        if not getattr(st, "handles_zero_deviation", False) and \
+                float(np.linalg.norm(np.concatenate(req.xs) * np.tile(st.Dx, self.d + 1))) \
                 <= self.settings.norm_floor:
             return self._solve_zero(req, check)
         return st.solve(req, self._sol, check)

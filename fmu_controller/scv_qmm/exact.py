@@ -20,7 +20,6 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 
 from .certificate import Certificate, Solution
@@ -139,6 +138,7 @@ class ExactStrategy:
 
     def _compile(self) -> None:
         """Canonicalise the DPP problem once (cvxpy caches the parametrised cone program)."""
+        import cvxpy as cp  # lazily: only the exact mode solves online
         for p in self.sp.problem.parameters():
             p.value = np.zeros(p.shape)
         self.sp.p_lo.value, self.sp.p_hi.value = -np.ones(2), np.ones(2)
@@ -205,6 +205,7 @@ class ExactStrategy:
 
     def _solve_at(self, req: SolveRequest, s: float) -> SolveOutcome:
         """One Clarabel solve of the problem normalised by ``s``."""
+        import cvxpy as cp  # lazily: only the exact mode solves online
         sp, Dx, Di, d, cap = self.sp, self.Dx, self.Di, self.d, BOUND_CAP
         xs = [Dx * x / s for x in req.xs]
         Phi, Gd, G = req.current

@@ -47,7 +47,6 @@ References
 """
 from __future__ import annotations
 
-import cvxpy as cp
 import numpy as np
 
 __all__ = ["lmi17", "lmi18", "lmi19", "psd_sqrt", "delay_basis", "delay_gain", "ScaledProblem"]
@@ -193,6 +192,8 @@ class ScaledProblem:
         Di = 1.0 / Dx
         Q1h = psd_sqrt(Di[:, None] * Q1 * Di[None, :])
         Rh = psd_sqrt(R)
+        import cvxpy as cp  # imported here: the realtime and augmented modes never need it
+
         self.g = g = cp.Variable(name="gamma")
         self.u = u = cp.Variable(2, name="u")
         self.Q = Q = cp.Variable((4, 4), symmetric=True, name="Q")

@@ -114,6 +114,9 @@ class Polytope:
         self._Phi = np.stack([v.Phi for v in self.models])
         self._Gd = np.stack([v.Gd for v in self.models])
         self._G = np.stack([v.G for v in self.models])
+        n = len(self.models)
+        self._flat = np.concatenate([self._Phi.reshape(n, 16), self._Gd.reshape(n, 16),
+                                     self._G.reshape(n, 8)], axis=1)  # one product per sample
 
     def clip(self, pi: np.ndarray) -> np.ndarray:
         """Nearest point of the polytope to ``pi`` (box: per-coordinate clipping)."""
@@ -173,5 +176,5 @@ class Polytope:
 
     def discrete(self, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Weighted discrete model ``(Phi, Gd, G) = sum_i eta_i (Phi_i, Gd_i, G_i)``."""
-        return (np.tensordot(eta, self._Phi, 1), np.tensordot(eta, self._Gd, 1),
-                np.tensordot(eta, self._G, 1))
+        m = np.asarray(eta, dtype=float) @ self._flat   # = tensordot(eta, ., 1) per matrix
+        return m[:16].reshape(4, 4), m[16:32].reshape(4, 4), m[32:].reshape(4, 2)

@@ -34,7 +34,9 @@ from .model import DesignModel
 
 __all__ = ["RefPoint", "ConstantPlanner", "RateLimitPlanner", "QuinticPlanner", "govern"]
 
-_N_GRID = 48  # samples of the remaining plan used for the feed-forward peak (tail margin)
+_N_GRID = 257
+"""Points of the plan grid ``s_j = j Tm / (N - 1)`` on which the feed-forward peak of the
+rest of the plan (the tail margin) is taken; evaluated once per plan, not per sample."""
 
 
 @dataclass(frozen=True)
@@ -121,6 +123,11 @@ class QuinticPlanner:
         The plan is held at its end point after ``t0 + Tm``.
         """
         c = self.coef
+        if np.ndim(t) == 0:  # one sample: Horner in floats, the same operations as polyval
+            s = min(max(float(t) - self.t0, 0.0), self.Tm)
+            if float(t) - self.t0 >= self.Tm:
+                return np.array([self.target, 0.0, 0.0, 0.0])
+            return np.array([_horner(a, s) for a in (c, self._d1, self._d2, self._d3)])
         s = np.clip(np.asarray(t, dtype=float) - self.t0, 0.0, self.Tm)
         P = np.polynomial.polynomial
         out = np.array([P.polyval(s, c), P.polyval(s, self._d1), P.polyval(s, self._d2),
@@ -140,9 +147,16 @@ class QuinticPlanner:
 
     def _set_coef(self, c: np.ndarray | None) -> None:
         self.coef = c
+        self._peak = None
         if c is not None:
             P = np.polynomial.polynomial
             self._d1, self._d2, self._d3 = P.polyder(c, 1), P.polyder(c, 2), P.polyder(c, 3)
+            s = np.linspace(0.0, self.Tm, _N_GRID)
+            der = np.array([P.polyval(s, c), P.polyval(s, self._d1), P.polyval(s, self._d2),
+                            P.polyval(s, self._d3)])
+            u_ff = np.abs(self._ref(der)[1])                        # (2, N)
+            # suffix maxima: _peak[:, j] = max |u_ff| over grid points j..N-1
+            self._peak = np.maximum.accumulate(u_ff[:, ::-1], axis=1)[:, ::-1].copy()
 
     def _ref(self, der: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """State reference and feed-forward from ``[z, dz, ddz, dddz]`` (any trailing shape)."""
@@ -163,12 +177,17 @@ class QuinticPlanner:
         return RefPoint(float(der[0]), x_ref, u_ff, self._tail(t))
 
     def _tail(self, t: float) -> np.ndarray:
-        """Margin ``u_max - max |u_ff|`` over the rest of the plan (trim afterwards)."""
+        """Margin ``u_max - max |u_ff|`` over the rest of the plan (trim afterwards).
+
+        The peak is the maximum over the plan grid points from the last one at or before
+        ``t`` to the end (precomputed suffix maxima, see ``_set_coef``): O(1) per sample, and
+        it includes a grid point before ``t`` (a smaller, i.e. safe, margin).
+        """
         peak = np.abs(self.model.u_trim)
-        t_end = self.t0 + self.Tm
-        if t < t_end:
-            u_ff = self._ref(self._derivs(np.linspace(t, t_end, _N_GRID)))[1]
-            peak = np.maximum(peak, np.abs(u_ff).max(axis=1))
+        s = float(t) - self.t0
+        if s < self.Tm and self._peak is not None:
+            j = min(max(int(math.floor(s / self.Tm * (_N_GRID - 1))), 0), _N_GRID - 1)
+            peak = np.maximum(peak, self._peak[:, j])
         return np.maximum(self.u_max - peak, 0.0)
 
     def get_state(self) -> dict:
@@ -182,6 +201,14 @@ class QuinticPlanner:
         if coef is not None and coef.shape != (6,):
             raise ValueError("quintic planner state: 'coef' must have 6 entries")
         self._set_coef(coef)
+
+
+def _horner(c: np.ndarray, s: float) -> float:
+    """``sum_j c[j] s^j`` by Horner's rule in the order of ``numpy.polynomial.polyval``."""
+    v = float(c[-1])
+    for a in c[-2::-1]:
+        v = float(a) + v * s
+    return v
 
 
 def govern(target: float, last: float, attempt: Callable[[float], tuple[bool, Any]],

@@ -24,12 +24,16 @@ _CHOICES = {
     "polytope": ("box", "hull"),
     "reference": ("quintic", "rate_limit", "governor", "raw"),
     "scheduling": ("measured", "input"),
-    "mode": ("exact",),
+    "mode": ("exact", "realtime", "augmented", "exact_augmented", "realtime_augmented"),
     "delay_weight": ("subspace", "bounded"),
 }
 
 
 _MAY_BE_ZERO = ("eps",)
+
+
+MODES = _CHOICES["mode"]
+"""Online modes of the controller (``ControllerSettings.mode``)."""
 
 
 class SettingsError(ValueError):
@@ -60,8 +64,17 @@ class ControllerSettings:
     """Bisection steps of ``reference="governor"`` after the full reference failed [-]."""
     scheduling: str = "measured"
     """``"measured"``: pi from the measured state history; ``"input"``: pi passed to step()."""
-    mode: str = "exact"
-    """Online mode: ``"exact"`` solves (17)-(20) every sample (cvxpy + Clarabel)."""
+    mode: str = "realtime"
+    """Online mode: ``"realtime"`` (default) takes the best certified precomputed
+    ``(Q, W, Y, X)`` shape of the shipped table with a closed-form gamma and first move, every
+    command certified against (17)-(20) of its sample (docs/realtime.md, ~0.2 ms per sample);
+    ``"exact"`` solves (17)-(20) every sample (cvxpy + Clarabel, ~30 ms per sample).
+    ``"augmented"``: no online solve; the smallest of the stored nested augmented-state
+    ellipsoids containing the state and its gain (docs/augmented.md); ``"exact_augmented"`` /
+    ``"realtime_augmented"``: ``"exact"`` / ``"realtime"`` backed by those sets (inside them the
+    online command is applied only when it contracts the current set, else the set's law; when
+    the online step is not certified, the set's law replaces the fallback). Certified far from
+    the reference (e.g. a 1 m step from w0 = 1 m/s, where the plain LK fallback diverges)."""
     fallback: str = "last_gain"
     """Fallback when a sample is not certified: ``"last_gain"`` (saturated F x) or ``"trim"``."""
     initial_gain: bool = True

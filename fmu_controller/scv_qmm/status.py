@@ -22,7 +22,9 @@ class Status(IntEnum):
     ``FALLBACK_INFEASIBLE`` (1)
         The solver proved (17)-(20) infeasible for this sample (for the governor: even at the
         last applied reference). Command: the fallback law (``fallback`` setting): the last
-        certified feedback ``sat(u_ff + F x_dev(k))`` or ``u_ff``.
+        certified feedback ``sat(u_ff + F x_dev(k))`` or ``u_ff``. Augmented modes: no stored
+        augmented set contains the state; command ``sat(u_ff + F_0 xi)`` (outermost set's gain)
+        or ``u_ff``.
     ``FALLBACK_UNCERTIFIED`` (2)
         Solver failure, iteration limit, numerical error, or a returned solution that fails
         the certificate. Command: the fallback law as for 1.
@@ -73,6 +75,10 @@ class StepResult:
         Scheduling parameters ``(pi1, pi3)`` used (after clipping to the polytope).
     detail : str
         Solver status / certificate reason of the last solve (for logs).
+    aug_level : float
+        Augmented modes: the certifying member of the nested augmented-state sets, in
+        ``[0, N-1]`` (integer: stored set ``j``, 0 = outermost; fractional: interpolated between
+        ``floor`` and ``ceil``); -1.0 when no augmented set certified the sample (other modes).
     """
 
     u: np.ndarray
@@ -85,6 +91,7 @@ class StepResult:
     iterations: int
     pi: tuple
     detail: str = ""
+    aug_level: float = -1.0
 
     @property
     def used_fallback(self) -> bool:

@@ -159,15 +159,16 @@ def _replay(c: QMMController, xs, k0: int):
     return [c.step((k0 + i) * TS, x, 1.0) for i, x in enumerate(xs)]
 
 
-def test_state_round_trip_is_bit_exact(ctl):
-    ctl.reset()
+@pytest.mark.parametrize("mode", ["realtime", "exact"])
+def test_state_round_trip_is_bit_exact(mode):
+    ctl = QMMController(ControllerSettings(mode=mode))
     rng = np.random.default_rng(1)
     for k in range(5):
         ctl.step(k * TS, (0.0, 0.0, 0.0, 0.0), 1.0)
     blob = ctl.get_state()
     xs = [rng.normal(size=4) * [1e-4, 1e-3, 1e-5, 1e-4] for _ in range(3)]
     first = _replay(ctl, xs, 5)
-    other = QMMController(ControllerSettings())
+    other = QMMController(ControllerSettings(mode=mode))
     other.set_state(blob)
     second = _replay(other, xs, 5)
     for a, b in zip(first, second):

@@ -15,7 +15,8 @@ TOL = 1e-6
 
 @pytest.fixture(scope="module")
 def ctl() -> QMMController:
-    return QMMController(ControllerSettings())
+    # the exact mode: these tests are about the online LMI problem and its solutions
+    return QMMController(ControllerSettings(mode="exact"))
 
 
 def _request(ctl: QMMController, x: np.ndarray, pi=(0.0, 0.0)) -> SolveRequest:
@@ -105,7 +106,7 @@ def test_boundary_both_ways(ctl):
     assert cert.ok
     out, cert = ctl._solve(_request(ctl, np.array([-1.0, 0.0, 0.0, 0.0])))
     assert cert is None or not cert.ok
-    raw = QMMController(ControllerSettings(reference="raw"))
+    raw = QMMController(ControllerSettings(reference="raw", mode="exact"))
     r = raw.step(0.0, (0.0, 0.0, 0.0, 0.0), 1.0)
     assert r.status in (Status.FALLBACK_INFEASIBLE, Status.FALLBACK_UNCERTIFIED, Status.NO_GAIN)
     assert r.status != Status.CERTIFIED
@@ -132,7 +133,7 @@ def test_bounded_w_variant_never_emits_an_uncertified_command():
     """The paper's 4x4 W with ``W <= w_max I`` is numerically fragile (docs/controller.md):
     with Clarabel 0.11 it ends in NumericalError at small errors. Whatever the solver does,
     a sample is either certified or takes the documented fallback within the bounds."""
-    ctl = QMMController(ControllerSettings(delay_weight="bounded"))
+    ctl = QMMController(ControllerSettings(delay_weight="bounded", mode="exact"))
     out, cert = ctl._solve(_request(ctl, np.array([-1e-3, 0.0, 0.0, 0.0])))
     if out.kind == "solved":
         assert cert is not None and cert.ok, cert and cert.reason

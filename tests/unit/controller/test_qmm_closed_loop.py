@@ -11,10 +11,13 @@ U20 = np.deg2rad(20.0)
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("mode", ["realtime", "exact"])   # realtime is the default
 @pytest.mark.parametrize("k_Rc", [1.0, 0.8, 1.2])
-def test_default_configuration_runs_the_paper_step(k_Rc):
+def test_default_configuration_runs_the_paper_step(k_Rc, mode):
     """1 m depth step from rest: settles within 2 %, no fallback, no planing, |delta| <= 20."""
-    ctl = QMMController(ControllerSettings())
+    ctl = QMMController(ControllerSettings() if mode == "realtime"
+                        else ControllerSettings(mode=mode))
+    assert ctl.settings.mode == mode
     run = closed_loop(ctl, make_plant(k_Rc), z_target=1.0, T=2.5)
     assert run.t.size == 312                 # ran to the end (no divergence abort)
     assert np.all(run.status == Status.CERTIFIED), np.unique(run.status, return_counts=True)

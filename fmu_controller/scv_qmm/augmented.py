@@ -1,0 +1,360 @@
+"""Augmented-state robust sets: the model, the shipped design file, its certificate, the online law.
+
+The delay is written into the state (qmm-controller.md, "Beyond millimetres")::
+
+    xi(k) = [x(k); x(k-1); ...; x(k-d)]                     (4 (d+1) = 16 states)
+    A_a,i = [[Phi_i, 0, ..., Gd_i], [I, 0, ..., 0], ..., [0, ..., I, 0]],  B_a,i = [G_i; 0; ...]
+
+An offline design (:mod:`scv_qmm.augmented_design`, command ``fmu_controller/tools/
+design_augmented.py``) stores ``N`` nested ellipsoids ``E_j = {xi' P_j xi <= 1}``,
+``P_j = Q_j^-1``, outermost first (``E_0 ⊃ E_1 ⊃ ... ⊃ E_{N-1}``), with gains
+``F_j = Y_j Q_j^-1`` such that at every vertex ``i``
+
+* decay:  ``[[rho_j^2 Q_j, (A_a,i Q_j + B_a,i Y_j)'], [A_a,i Q_j + B_a,i Y_j, Q_j]] >= 0``, i.e.
+  ``(A_a,i + B_a,i F_j)' P_j (A_a,i + B_a,i F_j) <= rho_j^2 P_j``, ``rho_j = exp(-Ts / tau_c,j)``;
+* input:  ``[[X_j, Y_j], [Y_j', Q_j]] >= 0`` with ``X_j,cc <= m_c^2``, so ``|F_j xi|_c <= m_c`` on
+  ``E_j`` (``m = u_max - |u_trim|``, the deviation margin around the trim);
+* nesting: ``Q_{j+1} <= Q_j``.
+
+**Online law** (:class:`NestedSets`). Every LMI above is jointly affine in ``(Q, Y, X)`` for a
+fixed ``rho``, and the decay LMI only gets looser for a larger ``rho``. So for neighbours ``j``
+(outer) and ``j+1`` the whole segment ``Q(mu) = Q_{j+1} + mu (Q_j - Q_{j+1})``, ``Y(mu)``,
+``X(mu)``, ``mu in [0, 1]``, satisfies them with ``rho_j``: a continuum of certified, nested
+ellipsoids. For the measured ``xi`` (and a margin scale ``a <= 1``, see below) the law takes the
+*smallest* member that contains ``xi``: the innermost stored set if it does, else the smallest
+``mu`` with ``xi' Q(mu)^-1 xi <= a^2`` on the pair whose outer set contains ``xi``, and applies
+``u = F(mu) xi``, ``F(mu) = Y(mu) Q(mu)^-1``. ``level = j + 1 - mu`` in ``[0, N-1]`` reports it
+(integer: a stored set). With the offline simultaneous diagonalisation of each pair the root is a
+scalar Newton iteration on 16 terms, ``O(16^2)`` flops per sample.
+
+**Guarantee** (for the polytope of discretised vertex models, ``pi`` held over a sample). If
+``xi(0)`` lies in ``a E_0`` and the margin scale stays ``>= a``: the selected member ``E(s)`` is
+invariant with contraction ``rho`` under its own gain, so ``xi(k+1)`` lies in ``E(s(k))`` and
+the level ``s(k)`` never decreases; every command respects the input bounds; each sample off the
+innermost set moves the level inward by a positive amount bounded below on the compact set, so
+the innermost set is reached in finitely many samples, after which ``xi`` decays at
+``rho_{N-1}``. While on member ``s``, ``xi' P(s) xi`` contracts by ``rho^2`` per sample (time
+constant ``tau_c`` of that segment's outer set).
+
+**Margin scale.** The sets assume the input margin ``m`` around the trim. When the available
+symmetric margin is smaller (``tail``: the feed-forward of a shaped reference, or a smaller
+``u_max``), the scaled sets ``a E_j`` with ``a = min(1, min_c tail_c / m_c)`` are certified with
+the same gains (everything is homogeneous), so the selection uses ``xi / a``.
+
+References
+----------
+.. [1] Z. Wan, M. V. Kothare, "An efficient off-line formulation of robust model predictive
+   control using linear matrix inequalities", Automatica 39 (2003) (nested invariant ellipsoids,
+   online selection and interpolation).
+.. [2] M. V. Kothare, V. Balakrishnan, M. Morari, "Robust constrained model predictive control
+   using linear matrix inequalities", Automatica 32 (1996).
+.. [3] Predictive control of supercavitating vehicles based on time-delay LPV model.
+"""
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as sla
+
+from .certificate import normalised_min_eig
+
+__all__ = ["FORMAT", "VERSION", "DATA_DIR", "augment", "AugmentedDesign", "load_design",
+           "save_design", "design_path", "set_eigs", "NestedSets", "Selection"]
+
+FORMAT = "scv_qmm.augmented"
+VERSION = 1
+DATA_DIR = Path(__file__).resolve().with_name("data")
+MODEL_FIELDS = ("V", "L", "R", "Rn", "m", "n", "sigma", "Cx0", "cavitator_in_A")
+"""Settings that determine the vertex models (``k_Rc`` and ``g`` do not: the vertices are fixed
+``pi`` values, gravity only moves the trim, which enters through the margin scale)."""
+
+
+def augment(Phi: np.ndarray, Gd: np.ndarray, G: np.ndarray, d: int
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Augmented-state model ``xi(k+1) = A_a xi(k) + B_a u(k)`` of one vertex.
+
+    Parameters
+    ----------
+    Phi, Gd : ndarray, shape (4, 4)
+        Discrete current- and delayed-state matrices.
+    G : ndarray, shape (4, 2)
+        Discrete input matrix.
+    d : int
+        Delay in samples.
+
+    Returns
+    -------
+    A_a : ndarray, shape (4 (d+1), 4 (d+1))
+    B_a : ndarray, shape (4 (d+1), 2)
+    """
+    n = 4 * (d + 1)
+    A = np.zeros((n, n))
+    A[:4, :4] = Phi
+    A[:4, 4 * d:] += Gd
+    A[4:, :n - 4] = np.eye(n - 4)
+    B = np.zeros((n, G.shape[1]))
+    B[:4] = G
+    return A, B
+
+
+@dataclass(frozen=True)
+class AugmentedDesign:
+    """A stored nested-set design (arrays in original coordinates, outermost set first).
+
+    Attributes
+    ----------
+    Q, P : ndarray, shape (N, n, n)
+        Ellipsoid matrices ``E_j = {xi' P_j xi <= 1}``, ``P_j = Q_j^-1`` [SI].
+    Y, F : ndarray, shape (N, 2, n)
+        ``Y_j = F_j Q_j``; gains ``u = F_j xi`` [rad per SI unit].
+    X : ndarray, shape (N, 2, 2)
+        Input-bound certificates ``[[X, Y], [Y', Q]] >= 0``.
+    rho : ndarray, shape (N,)
+        Guaranteed contraction per sample ``exp(-Ts / tau_c)``.
+    tau_c : ndarray, shape (N,)
+        Decay time constants [s].
+    margins : ndarray, shape (2,)
+        Deviation input margins ``u_max - |u_trim|`` the sets were designed for [rad].
+    vertices : ndarray, shape (nv, 2)
+        ``(pi1, pi3)`` of the vertex models.
+    Phi, Gd, G : ndarray
+        Discrete vertex models, shapes (nv, 4, 4), (nv, 4, 4), (nv, 4, 2).
+    meta : dict
+        Design inputs (``meta["inputs"]``), version, per-set report, region table, timings.
+    """
+
+    Q: np.ndarray
+    P: np.ndarray
+    Y: np.ndarray
+    F: np.ndarray
+    X: np.ndarray
+    rho: np.ndarray
+    tau_c: np.ndarray
+    margins: np.ndarray
+    vertices: np.ndarray
+    Phi: np.ndarray
+    Gd: np.ndarray
+    G: np.ndarray
+    meta: dict
+
+    @property
+    def d(self) -> int:
+        """Delay in samples."""
+        return self.Q.shape[1] // 4 - 1
+
+    def vertex_models(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Augmented ``(A_a, B_a)`` of every stored vertex."""
+        return [augment(self.Phi[i], self.Gd[i], self.G[i], self.d)
+                for i in range(len(self.vertices))]
+
+
+_ARRAYS = ("Q", "P", "Y", "F", "X", "rho", "tau_c", "margins", "vertices", "Phi", "Gd", "G")
+
+
+def design_path(polytope: str, folder: Path | None = None) -> Path:
+    """Shipped design file of a vertex set: ``data/augmented_<polytope>.npz``."""
+    return (DATA_DIR if folder is None else Path(folder)) / f"augmented_{polytope}.npz"
+
+
+def save_design(des: AugmentedDesign, path: Path) -> None:
+    """Write a design as ``.npz`` (numeric arrays + the JSON ``meta`` string; no pickle)."""
+    meta = {**des.meta, "format": FORMAT, "version": VERSION}
+    arrays = {k: np.asarray(getattr(des, k), dtype=float) for k in _ARRAYS}
+    np.savez(Path(path), meta=np.array(json.dumps(meta, indent=1, sort_keys=True)), **arrays)
+
+
+def load_design(path: Path) -> AugmentedDesign:
+    """Read a design written by :func:`save_design` (``allow_pickle=False``).
+
+    Raises
+    ------
+    FileNotFoundError
+        When the file does not exist.
+    ValueError
+        When the file is not a design of this format and version, or its arrays are
+        inconsistent (the message names the problem).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such design file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            files = set(z.files)
+            if "meta" not in files:
+                raise ValueError(f"{path}: not an augmented design file (no 'meta')")
+            meta = json.loads(str(z["meta"]))
+            if not isinstance(meta, dict):
+                raise ValueError(f"{path}: 'meta' is not a JSON object")
+            if meta.get("format") != FORMAT or meta.get("version") != VERSION:
+                raise ValueError(f"{path}: format {meta.get('format')!r} version "
+                                 f"{meta.get('version')!r}, expected {FORMAT!r} version "
+                                 f"{VERSION}")
+            missing = [k for k in _ARRAYS if k not in files]
+            if missing:
+                raise ValueError(f"{path}: missing arrays {missing}")
+            arr = {k: np.array(z[k], dtype=float) for k in _ARRAYS}
+    except ValueError as exc:
+        if str(exc).startswith(str(path)):
+            raise
+        raise ValueError(f"{path}: not a readable design file ({exc})") from exc
+    except (zipfile.BadZipFile, EOFError, OSError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: corrupt or truncated design file ({exc!r})") from exc
+    N, n = arr["Q"].shape[:2]
+    shapes = {"Q": (N, n, n), "P": (N, n, n), "Y": (N, 2, n), "F": (N, 2, n), "X": (N, 2, 2),
+              "rho": (N,), "tau_c": (N,), "margins": (2,)}
+    bad = [k for k, s in shapes.items() if arr[k].shape != s]
+    if N < 1 or n % 4 or n < 8 or bad or not all(np.all(np.isfinite(a)) for a in arr.values()):
+        raise ValueError(f"{path}: inconsistent or non-finite arrays {bad or ''}")
+    return AugmentedDesign(**arr, meta=meta)
+
+
+def set_eigs(P: np.ndarray, F: np.ndarray, rho: float, models: list[tuple],
+             margins: np.ndarray) -> dict:
+    """Normalised smallest eigenvalues of the LMIs of one set, rebuilt from ``(P, F)``.
+
+    ``decay.i``: ``[[rho^2 P, Acl_i' P], [P Acl_i, P]]`` (congruent to the decay LMI, ``Acl_i =
+    A_a,i + B_a,i F``); ``input.c``: ``[[m_c^2, F_c], [F_c', P]]`` (``|F_c xi| <= m_c`` on the
+    set); ``P``: ``P`` itself. Each is ``lambda_min(D^-1/2 M D^-1/2)``, ``D = diag(M)``
+    (:func:`~scv_qmm.certificate.normalised_min_eig`): the set is certified when all are >= 0.
+    """
+    out = {"P": normalised_min_eig(P)}
+    for i, (A, B) in enumerate(models):
+        Acl = A + B @ F
+        PA = P @ Acl
+        out[f"decay.{i}"] = normalised_min_eig(np.block([[rho**2 * P, PA.T], [PA, P]]))
+    for c in range(F.shape[0]):
+        Fc = F[c:c + 1]
+        out[f"input.{c}"] = normalised_min_eig(np.block([[np.array([[margins[c]**2]]), Fc],
+                                                         [Fc.T, P]]))
+    return out
+
+
+def nesting_margin(Q_outer: np.ndarray, Q_inner: np.ndarray) -> float:
+    """``1 - lambda_max(Q_inner, Q_outer)``: >= 0 iff ``Q_inner <= Q_outer`` (inner set inside)."""
+    return float(1.0 - sla.eigh(Q_inner, Q_outer, eigvals_only=True)[-1])
+
+
+@dataclass(frozen=True)
+class Selection:
+    """Outcome of :meth:`NestedSets.select`.
+
+    Attributes
+    ----------
+    certified : bool
+        ``xi`` lies in the (margin-scaled) outermost set.
+    level : float
+        Certifying member ``j + 1 - mu`` in ``[0, N-1]`` (integer = a stored set); -1 outside.
+    u : ndarray, shape (2,)
+        Deviation command ``F(level) xi`` [rad]; outside: ``F_0 xi`` (unsaturated).
+    value : float
+        ``xi' P_0 xi / a^2`` (``<= 1`` inside the outermost set).
+    """
+
+    certified: bool
+    level: float
+    u: np.ndarray
+    value: float
+
+
+class NestedSets:
+    """Online selection of the smallest certified member containing ``xi`` (see module doc).
+
+    Parameters
+    ----------
+    des : AugmentedDesign
+        The stored design.
+    """
+
+    def __init__(self, des: AugmentedDesign) -> None:
+        self.N = N = des.Q.shape[0]
+        self.n = des.Q.shape[1]
+        self.F = des.F
+        self.rho = des.rho
+        self.margins = des.margins
+        self._models = des.vertex_models()
+        self._Pflat = des.P.reshape(N, -1)
+        self._pairs = []
+        for j in range(N - 1):
+            Li = np.linalg.inv(np.linalg.cholesky(des.Q[j + 1]))
+            lam, U = np.linalg.eigh(Li @ (des.Q[j] - des.Q[j + 1]) @ Li.T)
+            S = Li.T @ U                         # Q(mu)^-1 = S diag(1/(1 + mu lam)) S'
+            self._pairs.append((S.T.copy(), np.maximum(lam, 0.0), des.Y[j + 1] @ S,
+                                (des.Y[j] - des.Y[j + 1]) @ S))
+
+    def scale(self, tail: np.ndarray) -> float:
+        """Margin scale ``a = min(1, min_c tail_c / m_c)`` for the available margin ``tail``."""
+        return float(min(1.0, np.min(np.asarray(tail, dtype=float) / self.margins)))
+
+    def select(self, xi: np.ndarray, a: float = 1.0) -> Selection:
+        """Smallest certified member containing ``xi`` in the sets scaled by ``a`` (0 < a <= 1).
+
+        Parameters
+        ----------
+        xi : ndarray, shape (n,)
+            Augmented deviation ``[x(k); ...; x(k-d)]`` [SI].
+        a : float
+            Margin scale (see :meth:`scale`).
+        """
+        g = self._Pflat @ np.outer(xi, xi).ravel()
+        a2 = a * a
+        if not a > 0.0 or not g[0] <= a2:
+            return Selection(False, -1.0, self.F[0] @ xi, float(g[0] / a2) if a > 0 else np.inf)
+        over = np.flatnonzero(g > a2)
+        if over.size == 0:
+            return Selection(True, float(self.N - 1), self.F[-1] @ xi, float(g[0] / a2))
+        j = int(over[0]) - 1
+        T, lam, Z0, Z1 = self._pairs[j]
+        y = T @ xi
+        mu = _root(y * y / a2, lam)
+        u = (Z0 + mu * Z1) @ (y / (1.0 + mu * lam))
+        return Selection(True, j + 1.0 - mu, u, float(g[0] / a2))
+
+    def member_value(self, xi: np.ndarray, level: float, a: float = 1.0) -> float:
+        """``xi' Q(level)^-1 xi / a^2`` of the member ``level`` (``<= 1``: ``xi`` inside it)."""
+        if level >= self.N - 1:
+            return float(xi @ self._Pflat[-1].reshape(self.n, self.n) @ xi) / (a * a)
+        j = int(np.floor(level))
+        T, lam, _, _ = self._pairs[j]
+        y = T @ xi
+        return float(np.sum(y * y / (1.0 + (j + 1.0 - level) * lam))) / (a * a)
+
+    def contracts(self, xi: np.ndarray, u: np.ndarray, level: float, a: float = 1.0) -> bool:
+        """True when ``u`` maps ``xi`` into ``rho E(level)`` (scaled by ``a``) at every vertex.
+
+        ``rho`` is the guaranteed contraction of the member (``rho_j`` of the segment's outer
+        set ``j = floor(level)``). The successors of the polytope are convex combinations of
+        the vertex successors ``A_a,i xi + B_a,i u`` and the member is convex, so this holds
+        for every model of the polytope (``pi`` held over the sample).
+        """
+        rho = self.rho[min(int(np.floor(level)), self.N - 1)]
+        return all(self.member_value(A @ xi + B @ u, level, a) <= rho * rho
+                   for A, B in self._models)
+
+
+def _root(y2: np.ndarray, lam: np.ndarray) -> float:
+    """Smallest ``mu in [0, 1]`` with ``h(mu) = sum y2 / (1 + mu lam) <= 1``.
+
+    ``h`` is convex and decreasing, ``h(0) > 1 >= h(1)``: Newton from ``mu = 0`` increases
+    monotonically toward the root from below; the returned ``mu`` is checked (``h(mu) <= 1``) and
+    falls back to the outer set (``mu = 1``) if roundoff leaves it outside.
+    """
+    mu = 0.0
+    for _ in range(30):
+        den = 1.0 + mu * lam
+        t = y2 / den
+        h = float(t.sum()) - 1.0
+        dh = -float((t * lam / den).sum())
+        if dh >= 0.0:
+            break
+        step = -h / dh
+        mu += step
+        if step <= 1e-13 * max(mu, 1e-3) or mu >= 1.0:
+            break
+    mu = min(1.0, mu * (1.0 + 1e-9) + 1e-12)
+    if float((y2 / (1.0 + mu * lam)).sum()) > 1.0:
+        mu = 1.0
+    return mu
