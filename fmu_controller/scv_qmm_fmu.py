@@ -28,6 +28,7 @@ from scv_qmm_fmi.hardened import VarSpec
 import scv_qmm
 
 _S = scv_qmm.ControllerSettings()
+_MODES = scv_qmm.settings.MODES
 
 
 def _par(name, start, unit, description, vmin=None, vmax=None, variability="fixed"):
@@ -65,6 +66,8 @@ VARIABLES = (
     _out("governed", None, "the reference was shaped or governed at this sample", "Boolean"),
     _out("pi1", "1/s2", "scheduling parameter pi1 used at this sample"),
     _out("pi3", "1/s2", "scheduling parameter pi3 used at this sample"),
+    _out("aug_level", "1", "augmented modes: certifying nested set (0 = outermost, fractional = "
+         "interpolated); -1 when no augmented set certified the sample or in other modes"),
     _par("Ts", _S.Ts, "s", "sample time (the communication step must equal it)", 0.0),
     _par("u_max", _S.u_max, "rad", "absolute input bound |delta| <= u_max (both channels)", 0.0),
     _par("q1_z", _S.q1[0], "1", "state weight Q1 on z", 0.0),
@@ -81,7 +84,10 @@ VARIABLES = (
          ("measured", "input")),
     _str("fallback", _S.fallback, "law when a sample is not certified: last_gain (saturated F x) or trim",
          ("last_gain", "trim")),
-    _str("mode", _S.mode, "online mode: 'exact' solves the LMIs every sample", ("exact",)),
+    _str("mode", _S.mode, "online mode: 'realtime' (default: certified precomputed shapes, "
+         "closed form), 'exact' (LMIs solved every sample), 'augmented' (offline nested "
+         "augmented-state sets), 'realtime_augmented' / 'exact_augmented' (the online step "
+         "backed by those sets; certified far from the reference)", _MODES),
     VarSpec("initial_gain", "Boolean", "parameter", "fixed", _S.initial_gain, None,
             "certify a fallback gain at initialisation so 'last_gain' has one from k = 0"),
     VarSpec("governor_iters", "Integer", "parameter", "fixed", _S.governor_iters, None,
@@ -109,8 +115,12 @@ class QMMController(Fmi2Slave):
     """Quasi-Min-Max robust MPC on the time-delay LPV model of the supercavitating vehicle."""
 
     author = "supercav-cosim"
-    description = ("Quasi-Min-Max robust model-predictive controller on the time-delay LPV model "
-                   "(LMIs solved every sample with cvxpy + Clarabel, certified, with fallback)")
+    description = ("Quasi-Min-Max robust model-predictive controller on the time-delay LPV model; "
+                   "every command certified against the sample's LMIs, with a documented fallback. "
+                   "Modes: realtime (default; certified precomputed shapes, closed-form step), "
+                   "exact (LMIs solved every sample with cvxpy + Clarabel), augmented (offline "
+                   "nested augmented-state sets), realtime_augmented / exact_augmented (the "
+                   "online step backed by those sets)")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.008)
     VARIABLES = VARIABLES
 
@@ -128,7 +138,7 @@ class QMMController(Fmi2Slave):
         try:
             settings = self._settings()
             self._ctl = scv_qmm.QMMController(settings)
-        except scv_qmm.SettingsError as exc:
+        except (scv_qmm.SettingsError, ValueError, OSError) as exc:  # settings, shipped tables
             return [str(exc)]
         self._publish_initial()
         return []
@@ -139,6 +149,7 @@ class QMMController(Fmi2Slave):
         self.gamma, self.solve_time = 0.0, 0.0
         self.status = int(scv_qmm.Status.NOT_STARTED)
         self.z_ref_applied, self.governed = float(self.z_ref), False
+        self.aug_level = -1.0
 
     def on_step(self, t: float, h: float):
         if not math.isclose(h, self.Ts, rel_tol=1e-9, abs_tol=1e-12):
@@ -150,6 +161,7 @@ class QMMController(Fmi2Slave):
         self.gamma, self.solve_time, self.status = float(r.gamma), float(r.solve_time), int(r.status)
         self.z_ref_applied, self.governed = float(r.z_ref_applied), bool(r.governed)
         self.pi1, self.pi3 = float(r.pi[0]), float(r.pi[1])
+        self.aug_level = float(r.aug_level)
         if r.status != 0:
             self.report(f"t={t:.3f}: status {int(r.status)} ({scv_qmm.Status(r.status).name}): "
                         f"fallback command applied")

@@ -1,14 +1,14 @@
-# The paper's setup taken literally: the paper's box polytope and the raw 1 m step as the
-# controller's reference (no shaping). The design notes expect it to be infeasible at k = 0 and
+# The paper's setup taken literally: the online LMIs solved at every sample (mode exact), the
+# paper's box polytope and the raw 1 m step as the controller's reference (no shaping). The design notes expect it to be infeasible at k = 0 and
 # to fall back (status != 0); the summary reports the outcome as it is.
 name: paper_raw
-description: Paper's raw setup (polytope box, reference raw), 1 m step at t = 0, k_Rc = 1.0
+description: Paper's raw setup (mode exact, polytope box, reference raw), 1 m step at t = 0, k_Rc = 1.0
 
 system:
   instances:
     controller:
       fmu: ../build/fmus/QMMController.fmu
-      parameters: {polytope: box, reference: raw}
+      parameters: {mode: exact, polytope: box, reference: raw}
       inputs: {z_ref: 0.0}
     plant:
       fmu: ../build/fmus/SupercavPlant.fmu

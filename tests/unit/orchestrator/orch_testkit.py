@@ -153,7 +153,8 @@ def controller_md(step: str | None = "0.008") -> ModelDescription:
     v.append(var("status", 20, "output", "Integer"))
     v += [var(n, 30 + i, "parameter", start="1") for i, n in enumerate(["Ts", "u_max", "q1_z"])]
     v += [var("polytope", 40, "parameter", "String", start="hull"),
-          var("reference", 41, "parameter", "String", start="quintic")]
+          var("reference", 41, "parameter", "String", start="quintic"),
+          var("mode", 42, "parameter", "String", start="realtime")]
     return model("QMMController", v, step)
 
 

@@ -1,0 +1,55 @@
+"""The shipped augmented-mode scenarios through the orchestrator and the built FMUs.
+
+Each of ``scenarios/augmented_*.yaml`` runs with ``orchestrate.py`` against the FMUs of the
+``fmu_dir`` fixture (``$SCV_FMU_DIR`` or a fresh build); from its ``result.csv`` the test checks
+that every sample is certified by an augmented set (status 0, ``aug_level >= 0``), that the set
+level only moves inward, and that the vehicle recovers (reference reached, no planing contact,
+deflections within 20 deg). The sample-by-sample containment of the state in the selected set
+is checked on the plant core in ``tests/unit/controller/test_qmm_augmented.py``.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+SCENARIOS = ("augmented_raw_nominal", "augmented_raw_krc08", "augmented_raw_krc12",
+             "augmented_tailslap", "augmented_tailslap_krc08", "augmented_tailslap_krc12")
+
+pytestmark = [pytest.mark.fmu, pytest.mark.slow]
+
+
+def _columns(path: Path) -> dict[str, np.ndarray]:
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    return {name: np.array([float(r[i]) for r in rows[1:]]) for i, name in enumerate(rows[0])}
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_augmented_scenario_is_certified_end_to_end(name, tmp_path, fmu_dir):
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "orchestrate.py"), str(REPO / "scenarios" / f"{name}.yaml"),
+         "--out", str(out), "--quiet", "--fmu-dir", str(fmu_dir)],
+        capture_output=True, text=True, timeout=600, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] and summary["stopped"] is None
+    m = summary["metrics"]
+    assert m["fallback_count"] == 0 and m["last_contact_time_s"] is None
+    assert m["peak_abs_delta_f_deg"] < 20.0 and m["peak_abs_delta_c_deg"] < 20.0
+    c = _columns(out / "result.csv")
+    status, level = c["controller.status"][1:], c["controller.aug_level"][1:]   # row 0: t0
+    assert np.all(status == 0)
+    assert np.all(level >= 0) and np.all(np.diff(level) >= -1e-9)
+    z_ref = 1.0 if "raw" in name else 0.0
+    assert abs(c["plant.z"][-1] - z_ref) < 2e-3 and abs(c["plant.w"][-1]) < 0.01
+    if z_ref:
+        assert m["settling_time_s"] is not None and m["settling_time_s"] < 1.5
+        assert m["overshoot_percent"] < 1.0
