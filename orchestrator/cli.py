@@ -1,5 +1,8 @@
 """Command line: ``python orchestrate.py SCENARIO.yaml [options]`` (console script ``orchestrate``).
 
+``python orchestrate.py sweep CAMPAIGN.yaml [options]`` runs a campaign instead
+(:mod:`orchestrator.campaign.cli`, docs/campaigns.md).
+
 Exit status: 0 the run completed; 2 bad input (scenario, FMU file, output folder, options: one
 readable message per problem, nothing simulated); 3 an FMU stopped the run (Discard, Error or
 Fatal; partial results written); 130 interrupted (partial results written); 1 internal error.
@@ -36,7 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="orchestrate", description="Run an FMI 2.0 co-simulation scenario with fmpy.",
         epilog=f"FMU override: --fmu-dir DIR, else ${FMU_DIR_ENV}; an FMU whose file name exists "
                "in that folder is taken from it. Exit: 0 done, 2 bad input, 3 an FMU stopped the "
-               "run (partial results written), 130 interrupted.")
+               "run (partial results written), 130 interrupted. Campaigns: orchestrate sweep "
+               "CAMPAIGN.yaml (see orchestrate sweep --help).")
     p.add_argument("scenario", type=Path, help="scenario YAML file")
     p.add_argument("--out", type=Path, help="output folder (default: run.output of the scenario, "
                                             "else results/<scenario name>/ in the current folder)")
@@ -85,6 +89,10 @@ def _closing_line(report: RunReport) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (see the module docstring)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["sweep"]:
+        from .campaign.cli import main as sweep
+        return sweep(argv[1:])
     args = build_parser().parse_args(argv)
     handler = _console(args.log_level)
     log = logging.getLogger("orchestrator")
@@ -118,6 +126,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         logging.getLogger("orchestrator").removeHandler(handler)
     stop = report.outcome.stop
+    if stop is not None and stop.status == "condition":
+        if not args.quiet:
+            print(f"{report.summary['scenario']}: ended at t = {stop.time:.6g} s by the scenario's "
+                  f"{stop.message}; results in {report.out_dir}")
+        return EXIT_OK
     if stop is not None:
         rows = report.summary["run"]["rows_written"]
         print(f"error: run stopped at t = {stop.time:.6g} s ({stop.phase}): {stop.message}; "
