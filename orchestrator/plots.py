@@ -76,13 +76,13 @@ def make_plots(t: np.ndarray, signals: dict[str, np.ndarray], out_dir: str | Pat
     list of Path
         The files written.
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: no GUI backend, no global figure state
 
     out = Path(out_dir)
     s = signals
-    fig, axes = plt.subplots(4, 1, sharex=True, figsize=(8, 9), constrained_layout=True)
+    fig = Figure(figsize=(8, 9))
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.06, top=0.94, hspace=0.12)
+    axes = fig.subplots(4, 1, sharex=True)
     _panel(axes[0], t, [("z", s.get("depth"), {}),
                         ("z_ref", s.get("reference"), {"linestyle": "--", "step": "post"}),
                         ("z_ref applied", s.get("reference_applied"), {"linestyle": ":"})],
@@ -94,9 +94,10 @@ def make_plots(t: np.ndarray, signals: dict[str, np.ndarray], out_dir: str | Pat
     fig.suptitle(f"{title}: states")
     paths = [out / FIG1]
     fig.savefig(paths[0], dpi=110)
-    plt.close(fig)
 
-    fig, axes = plt.subplots(4, 1, sharex=True, figsize=(8, 9), constrained_layout=True)
+    fig = Figure(figsize=(8, 9))
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.06, top=0.94, hspace=0.12)
+    axes = fig.subplots(4, 1, sharex=True)
     for ax, role, name in ((axes[0], "delta_f", "delta_f"), (axes[1], "delta_c", "delta_c")):
         _panel(ax, t, [(name, _scaled(s, role, DEG), {"step": "pre"})], f"{name} [deg]",
                stop_time)
@@ -109,5 +110,4 @@ def make_plots(t: np.ndarray, signals: dict[str, np.ndarray], out_dir: str | Pat
     fig.suptitle(f"{title}: controls and planing")
     paths.append(out / FIG2)
     fig.savefig(paths[1], dpi=110)
-    plt.close(fig)
     return paths
