@@ -149,14 +149,10 @@ class AugmentedController(QMMController):
         return self.sets.select(_deviation(self, ref), self.sets.scale(ref.tail))
 
     def _step(self, t: object, x_meas: object, z_ref: object, pi: object) -> StepResult:
-        parsed = self._parse(t, x_meas, z_ref, pi)
-        if isinstance(parsed, str):
-            return self._hold(Status.BAD_INPUT, parsed)
-        t, x, z_ref, p_in = parsed
-        self._push(self._xh, x)
-        pi_raw = p_in if p_in is not None else np.array(
-            self.model.pi_from_states(self._xh[0], self._xh[self.d]))
-        pi_c = self.polytope.clip(pi_raw)
+        begun = self._begin(t, x_meas, z_ref, pi)
+        if isinstance(begun, StepResult):
+            return begun
+        t, x, z_ref, pi_c = begun
         tries = 1
         if self.settings.reference == "governor":
             ref, sel, tries = self._govern_sets(z_ref, x)

@@ -273,7 +273,13 @@ class QMMController:
         z = float(self._rh[0][0]) if self._rh else 0.0
         return StepResult(u.copy(), int(status), 0.0, 0.0, z, False, 0, 0, (0.0, 0.0), detail)
 
-    def _step(self, t: object, x_meas: object, z_ref: object, pi: object) -> StepResult:
+    def _begin(self, t: object, x_meas: object, z_ref: object, pi: object
+               ) -> StepResult | tuple:
+        """Parse the sample's inputs and record the measurement.
+
+        Returns the held ``BAD_INPUT`` result for bad inputs, else ``(t, x, z_ref, pi_c)`` with
+        the scheduling parameters clipped to the polytope (shared by every mode's ``_step``).
+        """
         parsed = self._parse(t, x_meas, z_ref, pi)
         if isinstance(parsed, str):
             return self._hold(Status.BAD_INPUT, parsed)
@@ -281,7 +287,13 @@ class QMMController:
         self._push(self._xh, x)
         pi_raw = p_in if p_in is not None else np.array(
             self.model.pi_from_states(self._xh[0], self._xh[self.d]))
-        pi_c = self.polytope.clip(pi_raw)
+        return t, x, z_ref, self.polytope.clip(pi_raw)
+
+    def _step(self, t: object, x_meas: object, z_ref: object, pi: object) -> StepResult:
+        begun = self._begin(t, x_meas, z_ref, pi)
+        if isinstance(begun, StepResult):
+            return begun
+        t, x, z_ref, pi_c = begun
         current = self.polytope.discrete(self.polytope.weights(pi_c))
         if self.settings.reference == "governor":
             ref, outcome, cert, solves, iters = self._govern(z_ref, x, current)
