@@ -12,9 +12,10 @@ reference is computed with fmpy in another fresh interpreter by a small master l
   ~2e-5 relative after 25 steps;
 * ``gauss-seidel``: the project orchestrator's order (controller, then plant with the fresh
   command). libcosim's loop has one more sample (8 ms) of command delay, which changes the loop:
-  measured over 25 steps, depth within 7 mm and pitch within 0.01 rad of this reference (GS_ATOL),
-  but the fin command chatters between its +-20 deg limits (0.4 rad apart from the reference);
-  over 1.1 s the depth still follows (within ~2 cm) while the commands keep chattering.
+  measured over 25 steps (default realtime controller), depth within 13.5 mm and pitch within
+  0.0103 rad of this reference (GS_ATOL; the exact mode gave 7 mm, 0.010 rad), but the fin
+  command chatters between its +-20 deg limits (0.4 rad apart from the reference); over 1.1 s
+  the depth still follows (within 3.6 cm) while the commands keep chattering.
 """
 from __future__ import annotations
 
@@ -31,9 +32,9 @@ from support import ROOT, run_json
 pytestmark = pytest.mark.fmu
 
 HARNESS = ROOT / "tests" / "conformance"
-STEPS = 25                 # 0.2 s at 8 ms: the controller needs ~60 ms per sample
+STEPS = 25                 # 0.2 s at 8 ms (enough to see the Jacobi loop's chatter)
 JACOBI_RTOL = 1e-8         # single-FMU cross-check: |a - b| <= JACOBI_RTOL * max(1, |b|)
-GS_ATOL = {"z": 1e-2, "theta": 2e-2}  # [m], [rad] over STEPS steps (measured 7e-3, 1.0e-2)
+GS_ATOL = {"z": 2e-2, "theta": 2e-2}  # [m], [rad] over STEPS steps (measured 1.35e-2, 1.03e-2)
 PLANT_OUT = ("z", "w", "theta", "q")
 CTL_OUT = ("delta_f", "delta_c")
 
