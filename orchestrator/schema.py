@@ -34,7 +34,7 @@ ScalarValue = Union[bool, int, float, str]
 def _scalar(value: Any) -> ScalarValue:
     """Accept a YAML scalar (bool, int, finite float, string) as a variable value."""
     if isinstance(value, float) and not math.isfinite(value):
-        raise ValueError("value must be finite")
+        raise ValueError(f"value must be finite, got {value!r}")
     if isinstance(value, (bool, int, float, str)):
         return value
     raise ValueError(f"expected a number, a boolean or a string, got {type(value).__name__}")
@@ -249,21 +249,29 @@ def _keys_at(loc: tuple[Any, ...]) -> list[str]:
     return []
 
 
-def _problem(error: dict[str, Any]) -> Problem:
-    """Turn one pydantic error into a :class:`Problem` with a readable message."""
-    loc = tuple(error["loc"])
-    kind = error["type"]
-    value = error.get("input")
+def problem_from_error(error: dict[str, Any], keys_at: Any,
+                       drop: tuple[str, ...] = ()) -> Problem:
+    """Turn one pydantic error into a :class:`Problem` with a readable message.
+
+    Parameters
+    ----------
+    error : dict
+        One entry of ``ValidationError.errors()``.
+    keys_at : callable
+        ``keys_at(loc) -> list[str]``: the keys allowed at a location (for suggestions).
+    drop : tuple of str
+        Location parts that are union-branch names, not YAML keys (left out of the path).
+    """
+    loc = tuple(p for p in error["loc"] if p not in drop)
+    kind, value = error["type"], error.get("input")
     if kind == "extra_forbidden":
         key = str(loc[-1])
-        allowed = _keys_at(loc[:-1])
+        allowed = keys_at(loc[:-1])
         hint = suggest(key, allowed) or (f"; allowed: {', '.join(allowed)}" if allowed else "")
         return Problem(format_path(loc), f"unknown key '{key}'{hint}")
     if kind == "missing":
         return Problem(format_path(loc), "required key is missing")
-    message = error["msg"]
-    if message.startswith("Value error, "):
-        message = message[len("Value error, "):]
+    message = error["msg"].removeprefix("Value error, ")
     if isinstance(value, str) and kind.startswith("float"):
         try:
             float(value)
@@ -272,7 +280,7 @@ def _problem(error: dict[str, Any]) -> Problem:
         else:
             message += (f" (YAML reads {value!r} as text: write the mantissa with a point, "
                         "e.g. 8.0e-3, or plain 0.008)")
-    if isinstance(value, (dict, list)):
+    if isinstance(value, (dict, list)) or kind == "value_error":  # validators name the value
         return Problem(format_path(loc), message)
     return Problem(format_path(loc), f"{message}, got {value!r}")
 
@@ -306,7 +314,7 @@ def parse_scenario(data: Any, source: str, default_name: str = "scenario") -> Sc
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
-        raise ScenarioError(source, [_problem(e) for e in exc.errors()]) from None
+        raise ScenarioError(source, [problem_from_error(e, _keys_at) for e in exc.errors()]) from None
     if scenario.name is None:
         scenario = scenario.model_copy(update={"name": default_name})
     return scenario

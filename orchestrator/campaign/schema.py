@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
     model_validator
 
 from ..errors import Problem
-from ..schema import ScalarValue, _scalar, _unwrap, format_path, suggest
+from ..schema import ScalarValue, _scalar, _unwrap, problem_from_error, suggest
 from .errors import CampaignError
 
 Number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
@@ -227,6 +227,10 @@ def semantic_problems(c: Campaign) -> list[Problem]:
     return problems
 
 
+_UNION_BRANCHES = ("str", "list[str]")
+"""pydantic location parts naming a union branch (not YAML keys)."""
+
+
 def _keys_at(loc: tuple[Any, ...]) -> list[str]:
     """Keys the schema allows in the mapping at ``loc`` (for misspelling suggestions)."""
     node: Any = Campaign
@@ -247,22 +251,6 @@ def _keys_at(loc: tuple[Any, ...]) -> list[str]:
     return []
 
 
-def _problem(error: dict[str, Any]) -> Problem:
-    loc = tuple(p for p in error["loc"] if p not in ("str", "list[str]"))  # union branch names
-    kind, value = error["type"], error.get("input")
-    if kind == "extra_forbidden":
-        key = str(loc[-1])
-        allowed = _keys_at(loc[:-1])
-        hint = suggest(key, allowed) or (f"; allowed: {', '.join(allowed)}" if allowed else "")
-        return Problem(format_path(loc), f"unknown key '{key}'{hint}")
-    if kind == "missing":
-        return Problem(format_path(loc), "required key is missing")
-    message = error["msg"].removeprefix("Value error, ")
-    if isinstance(value, (dict, list)) or kind == "value_error":
-        return Problem(format_path(loc), message)
-    return Problem(format_path(loc), f"{message}, got {value!r}")
-
-
 def parse_campaign(data: Any, source: str, default_name: str = "campaign") -> Campaign:
     """Validate parsed YAML against the schema; raises CampaignError with every problem."""
     if not isinstance(data, dict):
@@ -272,7 +260,7 @@ def parse_campaign(data: Any, source: str, default_name: str = "campaign") -> Ca
     try:
         campaign = Campaign.model_validate(data)
     except ValidationError as exc:
-        problems = list(dict.fromkeys(_problem(e) for e in exc.errors()))
+        problems = list(dict.fromkeys(problem_from_error(e, _keys_at, _UNION_BRANCHES) for e in exc.errors()))
         raise CampaignError(source, problems) from None
     problems = semantic_problems(campaign)
     if problems:
