@@ -71,9 +71,12 @@ def test_scenario_runs_and_writes_every_output(run):
 
 def test_shaped_scenarios_settle_within_the_deflection_limits(run):
     name, _, _, summary = run
-    if name == "paper_raw":
-        pytest.skip("the raw setup is expected to be infeasible; see the reference instead")
     m = summary["metrics"]
+    if name == "paper_raw":        # the paper's literal setup: infeasible, reported as such
+        assert m["fallback_count"] > 0 and m["settling_time_s"] is None
+        assert summary["stopped"]["status"] == "condition"
+        assert m["peak_abs_delta_f_deg"] <= 20.0 + 1e-6         # the fallback is saturated
+        return
     assert m["settling_time_s"] is not None and m["settling_time_s"] < 10.0
     for key in ("peak_abs_delta_f_deg", "peak_abs_delta_c_deg"):
         assert m[key] is not None and m[key] <= 20.0 + 1e-6, key
