@@ -148,6 +148,7 @@ class QuinticPlanner:
     def _set_coef(self, c: np.ndarray | None) -> None:
         self.coef = c
         self._peak = None
+        self._held = None  # the end point, once reached (see sample)
         if c is not None:
             P = np.polynomial.polynomial
             self._d1, self._d2, self._d3 = P.polyder(c, 1), P.polyder(c, 2), P.polyder(c, 3)
@@ -172,9 +173,17 @@ class QuinticPlanner:
         elif z_target != self.target:
             der = self._derivs(t)
             self._plan(t, der[0], der[1], der[2], z_target)
+        done = float(t) - self.t0 >= self.Tm
+        if done and self._held is not None:   # after the plan: the same point at every sample
+            return self._held
         der = self._derivs(t)
         x_ref, u_ff = self._ref(der)
-        return RefPoint(float(der[0]), x_ref, u_ff, self._tail(t))
+        point = RefPoint(float(der[0]), x_ref, u_ff, self._tail(t))
+        if done:
+            for a in (x_ref, u_ff, point.tail):
+                a.flags.writeable = False      # shared by the following samples
+            self._held = point
+        return point
 
     def _tail(self, t: float) -> np.ndarray:
         """Margin ``u_max - max |u_ff|`` over the rest of the plan (trim afterwards).
