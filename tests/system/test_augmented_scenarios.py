@@ -53,3 +53,31 @@ def test_augmented_scenario_is_certified_end_to_end(name, tmp_path, fmu_dir):
     if z_ref:
         assert m["settling_time_s"] is not None and m["settling_time_s"] < 1.5
         assert m["overshoot_percent"] < 1.0
+
+
+def _orchestrate(scenario: Path, out: Path, fmu_dir: Path) -> dict:
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "orchestrate.py"), str(scenario), "--out", str(out),
+         "--quiet", "--fmu-dir", str(fmu_dir)],
+        capture_output=True, text=True, timeout=600, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads((out / "summary.json").read_text())
+
+
+def test_step_from_a_tail_slap_needs_the_augmented_sets(tmp_path, fmu_dir):
+    """1 m step from w0 = 1 m/s: realtime_augmented settles; plain realtime diverges."""
+    shipped = REPO / "scenarios" / "step_from_tailslap.yaml"
+    summary = _orchestrate(shipped, tmp_path / "aug", fmu_dir)
+    m = summary["metrics"]
+    assert summary["completed"] and m["last_contact_time_s"] is None
+    assert m["settling_time_s"] is not None and m["settling_time_s"] < 1.5
+    assert m["peak_abs_delta_f_deg"] < 20.0 and m["peak_abs_delta_c_deg"] < 20.0
+    c = _columns(tmp_path / "aug" / "result.csv")
+    status, level = c["controller.status"][1:], c["controller.aug_level"][1:]
+    inside = int(np.argmax(level >= 0))
+    assert level[inside] >= 0 and inside < 20           # in the sets within 0.16 s
+    assert np.all(status[inside:] == 0)                 # certified from then on
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(shipped.read_text().replace("mode: realtime_augmented", "mode: realtime"))
+    summary = _orchestrate(plain, tmp_path / "plain", fmu_dir)
+    assert not summary["completed"] and summary["stopped"]["status"] == "condition"
