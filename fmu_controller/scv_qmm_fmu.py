@@ -20,8 +20,10 @@ status BAD_INPUT (never NaN); a non-finite z_ref is refused by the Python layer.
 from __future__ import annotations
 
 import math
+import warnings
 
 from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
 from scv_qmm_fmi.hardened import HardenedSlave as Fmi2Slave
 from scv_qmm_fmi.hardened import VarSpec
 
@@ -137,9 +139,13 @@ class QMMController(Fmi2Slave):
     def on_initialize(self) -> list:
         try:
             settings = self._settings()
-            self._ctl = scv_qmm.QMMController(settings)
+            with warnings.catch_warnings(record=True) as caught:  # e.g. a table for other settings
+                warnings.simplefilter("always")
+                self._ctl = scv_qmm.QMMController(settings)
         except (scv_qmm.SettingsError, ValueError, OSError) as exc:  # settings, shipped tables
             return [str(exc)]
+        for w in caught:                     # to the FMU logger (and the importer's log file)
+            self.report(f"warning: {w.message}", Fmi2Status.warning)
         self._publish_initial()
         return []
 

@@ -148,7 +148,9 @@ class RealtimeStrategy:
                 f"realtime: the shipped table {path.name} was built for other settings "
                 f"({'; '.join(diff)}); computing a {min(16, len(table.seeds))}-shape table "
                 f"from its seeds at construction (about 1 s, certified, gamma not within the "
-                f"shipped table's 2 %); ship a table with `{REGENERATE}`"), stacklevel=3)
+                f"shipped table's 2 %); ship a table for these settings with `{REGENERATE} "
+                f"--polytope {s.polytope} --set NAME=VALUE ...` and rebuild the FMUs"),
+                stacklevel=3)
             table = quick_table(s, vertices, table.seeds)
         st = cls(table, vertices, s.Q1, s.Rw, s.delay, s.cert_tol, s.scaling)
         if st.n_shapes == 0:

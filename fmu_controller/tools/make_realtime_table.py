@@ -10,6 +10,12 @@ Usage::
 
     .venv/bin/python fmu_controller/tools/make_realtime_table.py [--polytope box|hull]
         [--shapes 48] [--random 400] [--seed 7] [--out PATH] [--quick]
+        [--set NAME=VALUE ...]
+
+``--set`` designs for other controller settings (``ControllerSettings`` fields, Python
+literals), e.g. ``--set "q1=(2.0, 1.0, 1.0, 1.0)" --set u_max=0.3``; the table then fits a
+controller (or FMU) with those parameters, and replaces the shipped one unless ``--out`` is
+given (rebuild the FMUs to ship it).
 
 Takes about 2 minutes per polytope on a 2-core machine (``--quick``: 20 s, for tests of this
 script only; the shipped tables are built without it).
@@ -129,6 +135,23 @@ def random_samples(base: dict, n: int, seed: int, log=print) -> list[TrainingSam
     return out
 
 
+def _overrides(items: list[str]) -> dict:
+    """``NAME=VALUE`` strings as settings overrides (values are Python literals)."""
+    import ast
+    out = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name.strip():
+            raise ValueError(f"expected NAME=VALUE, got {item!r}")
+        if name.strip() in ("mode", "polytope"):
+            raise ValueError(f"{name.strip()} is not a design input here (use --polytope)")
+        try:
+            out[name.strip()] = ast.literal_eval(text.strip())
+        except (ValueError, SyntaxError):
+            out[name.strip()] = text.strip()          # a plain string, e.g. reference=raw
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--polytope", default="box", choices=("box", "hull"))
@@ -137,10 +160,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--out", type=Path, help="output file (default: the shipped table)")
     ap.add_argument("--quick", action="store_true", help="short runs (script tests only)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a ControllerSettings field for the design (Python literal), repeatable")
     args = ap.parse_args(argv)
+    try:
+        overrides = _overrides(args.set)
+        probs = ControllerSettings(**overrides, polytope=args.polytope).problems()
+    except (ValueError, TypeError) as exc:  # SettingsError is a ValueError
+        ap.error(f"--set: {exc}")
+    if probs:
+        ap.error("--set: " + "; ".join(probs))
     warnings.simplefilter("ignore", UserWarning)
     t0 = time.perf_counter()
-    base = {"polytope": args.polytope}
+    base = {**overrides, "polytope": args.polytope}
     scen = SCENARIOS if not args.quick else [(a, b, c, d, e, 0.3, g)
                                              for a, b, c, d, e, f, g in SCENARIOS[:2]]
     samples = run_scenarios(base, scen)

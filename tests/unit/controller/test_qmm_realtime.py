@@ -19,8 +19,8 @@ from scv_qmm.certificate import Certificate, certify, normalised_min_eig
 from scv_qmm.exact import SolveRequest
 from scv_qmm.lmi import lmi18
 from scv_qmm.realtime import MAX_TRIES, RealtimeStrategy, RealtimeTableWarning
-from scv_qmm.realtime_table import (REGENERATE, TABLE_VERSION, RealtimeTableError, load_table,
-                                    table_path)
+from scv_qmm.realtime_table import (REGENERATE, TABLE_VERSION, RealtimeTableError,
+                                    design_mismatch, load_table, table_path)
 
 POLYTOPES = ("box", "hull")
 K_RC = (1.0, 0.8, 1.2)          # the paper's cavity-radius cases (plant core)
@@ -462,6 +462,39 @@ def test_table_for_other_settings_is_replaced_with_a_warning():
     run = _loop(ctl, make_plant(1.0), 1.0, 0.4)
     assert _check_every_command(ctl, run) >= 0.9 * run["status"].size
 
+
+
+def _table_tool():
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[3] / "fmu_controller" / "tools" / "make_realtime_table.py"
+    spec = importlib.util.spec_from_file_location("make_realtime_table", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.slow
+def test_table_tool_designs_for_other_settings(tmp_path):
+    """``--set q1=...``: a table whose design inputs fit a controller with those weights."""
+    out = tmp_path / "t.json"
+    assert _table_tool().main(["--quick", "--set", "q1=(2.0, 1.0, 1.0, 1.0)",
+                               "--out", str(out)]) == 0
+    table = load_table(out)
+    ctl = QMMController(ControllerSettings(mode="exact", q1=(2.0, 1.0, 1.0, 1.0)))
+    assert design_mismatch(table, ctl.settings, ctl.vertices) == []
+    assert design_mismatch(table, QMMController(ControllerSettings(mode="exact")).settings,
+                           ctl.vertices) != []
+
+
+@pytest.mark.parametrize("item, message", [("nonsense", "expected NAME=VALUE"),
+                                           ("bogus=1", "bogus"),
+                                           ("q1=(1, 2)", "q1: expected 4"),
+                                           ("mode=exact", "not a design input")])
+def test_table_tool_refuses_bad_settings(item, message, capsys):
+    with pytest.raises(SystemExit) as exc:
+        _table_tool().main(["--quick", "--set", item, "--out", "/nonexistent/t.json"])
+    assert exc.value.code == 2 and message in capsys.readouterr().err
 
 # -- FMU state -------------------------------------------------------------------------------
 FMU_STATE_SCRIPT = """
