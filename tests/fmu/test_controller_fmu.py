@@ -16,7 +16,7 @@ out = []
 for k in range(3):
     d.set(z=0.0, w=0.0, theta=0.0, q=0.0, z_ref=1.0)
     st = d.step(k * 0.008, 0.008)
-    out.append([st] + d.get("status", "aug_level", "delta_f"))
+    out.append([st] + d.get("status", "aug_level", "delta_f", "gamma"))
 d.close()
 emit(out)
 """
@@ -33,6 +33,8 @@ def test_every_mode_runs_a_certified_sample(fmu_dir, mode):
         assert all(r[2] >= 0 for r in rows), rows              # a set certified it
     else:
         assert all(r[2] == -1.0 for r in rows), rows
+    if mode != "augmented":       # k = 0 starts on the plan; k >= 1 solve for a real gamma
+        assert all(r[4] > 0 for r in rows[1:]), rows
 
 
 def test_a_table_for_other_weights_is_reported_through_the_fmu_logger(fmu_dir):

@@ -195,9 +195,10 @@ def test_ctrl_c_keeps_the_finished_rows_and_resume_completes(tiny, local_run):
     done = rows_file.read_text().splitlines()
     assert 1 <= len(done) < 4
     assert all(json.loads(line)["failure_kind"] != "interrupted" for line in done)
-    left = subprocess.run(["pgrep", "-f", f"orchestrator.campaign.child .*{out}"],
+    # run processes carry the campaign's pid (execute._command); the campaign ran in proc
+    left = subprocess.run(["pgrep", "-f", f"orchestrator.campaign.child {proc.pid} "],
                           capture_output=True, text=True)
-    assert left.stdout == ""
+    assert left.returncode == 1 and left.stdout == "", left.stdout
     proc = sweep(tiny / "camp.yaml", "--out", out, "--resume", "--quiet", cwd=tiny)
     assert proc.returncode == 0, proc.stderr
     assert (out / "results.csv").read_text() == (local_run[1] / "results.csv").read_text()

@@ -229,22 +229,29 @@ def test_exact_augmented_closed_loop_contracts_at_every_sample():
     assert plant.x[0] > 0.3                                  # moving to the new depth
 
 
-def test_exact_augmented_keeps_a_contracting_lk_step_and_rejects_the_others():
-    """Near the reference the LK step is feasible: applied iff it contracts the member."""
+def test_exact_augmented_keeps_a_contracting_lk_step():
+    """Near the reference the LK step is feasible and contracts the member: it is applied."""
     ctl = QMMController(ControllerSettings(mode="exact_augmented", reference="raw"))
     r = ctl.step(0.0, [1.0 - 1e-3, 0.0, 0.0, 0.0], 1.0)    # 1 mm: LK certified
     xi = np.tile([-1e-3, 0.0, 0.0, 0.0], 4)
     assert r.status == Status.CERTIFIED and r.aug_level >= 0
+    assert r.gamma > 0 and "contracts augmented level" in r.detail    # the LK command
     u_dev = r.u - ctl.model.u_trim
     assert _contracts(ctl.design, xi, u_dev, r.aug_level)
-    if r.gamma > 0:                                          # LK command applied
-        assert "contracts augmented level" in r.detail
-    else:                                                    # rejected: the augmented law
-        Q, Y = _member(ctl.design, r.aug_level)
-        np.testing.assert_allclose(u_dev, Y @ np.linalg.solve(Q, xi), atol=1e-12)
-        assert "does not contract" in r.detail
     # the check itself can fail: the opposite command expands the set
     assert not _contracts(ctl.design, xi, -50 * u_dev - 1e-2, r.aug_level)
+
+
+def test_exact_augmented_replaces_a_non_contracting_lk_step(monkeypatch):
+    """A certified LK command that does not contract the member is replaced by the set's law."""
+    ctl = QMMController(ControllerSettings(mode="exact_augmented", reference="raw"))
+    monkeypatch.setattr(ctl.sets, "contracts", lambda *a, **k: False)
+    r = ctl.step(0.0, [1.0 - 1e-3, 0.0, 0.0, 0.0], 1.0)
+    xi = np.tile([-1e-3, 0.0, 0.0, 0.0], 4)
+    assert r.status == Status.CERTIFIED and r.aug_level >= 0 and r.gamma == 0.0
+    assert "does not contract" in r.detail
+    Q, Y = _member(ctl.design, r.aug_level)
+    np.testing.assert_allclose(r.u - ctl.model.u_trim, Y @ np.linalg.solve(Q, xi), atol=1e-12)
 
 
 @pytest.fixture
@@ -339,18 +346,34 @@ def _tool():
     return mod
 
 
-def test_design_command_prints_the_region_table(capsys):
+def _doc_region_tables() -> dict[str, list[tuple[float, float, float]]]:
+    """``(tau_c, depth radius, w0 radius)`` rows of the nested-set tables in docs/augmented.md."""
+    text = (Path(__file__).resolve().parents[3] / "docs" / "augmented.md").read_text()
+    tables, name = {}, None
+    for line in text.splitlines():
+        if line.startswith("**Paper's box"):
+            name = "box"
+        elif line.startswith("**Hull"):
+            name = "hull"
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if name and len(cells) == 6 and cells[0].isdigit():
+            tables.setdefault(name, []).append(tuple(float(cells[k]) for k in (1, 3, 4)))
+    return tables
+
+
+def test_design_command_prints_the_region_table_recorded_in_the_docs(capsys):
+    """The command's table of the shipped designs is the one docs/augmented.md records."""
     assert _tool().main(["--check"]) == 0
     out = capsys.readouterr().out
+    docs = _doc_region_tables()
     for name in POLYTOPES:
-        des = aug.load_design(aug.design_path(name))
-        assert f"polytope {name!r} ({des.Q.shape[0]} sets" in out
-        vz, vw = np.tile([1.0, 0, 0, 0], 4), np.tile([0, 1.0, 0, 0], 4)
-        for j in range(des.Q.shape[0]):
-            row = (f"{j:>3}  {des.tau_c[j]:>9.3g}  {1 / np.sqrt(vz @ des.P[j] @ vz):>16.4f}  "
-                   f"{1 / np.sqrt(vw @ des.P[j] @ vw):>15.4f}")
-            assert row in out, row
-        assert len(des.meta["region_table"]) >= 1 and "largest radii per decay" in out
+        section = out.split(f"polytope {name!r}")[1].split("polytope ")[0]
+        printed = [tuple(float(v) for v in line.split()[1:4]) for line in section.splitlines()
+                   if line.strip()[:1].isdigit() and len(line.split()) == 5]
+        assert printed and len(printed) == len(docs[name]), (name, printed)
+        for got, want in zip(printed, docs[name]):
+            assert got == pytest.approx(want, abs=6e-5), (name, got, want)
+        assert "largest radii per decay" in out
 
 
 def test_design_inputs_are_validated():

@@ -129,18 +129,21 @@ def test_certificate_rejects_a_perturbed_solution(ctl):
     assert certify(nan, *args).reason == "non-finite solution"
 
 
-def test_bounded_w_variant_never_emits_an_uncertified_command():
+def test_bounded_w_variant_step_follows_its_solve_outcome():
     """The paper's 4x4 W with ``W <= w_max I`` is numerically fragile (docs/controller.md):
-    with Clarabel 0.11 it ends in NumericalError at small errors. Whatever the solver does,
-    a sample is either certified or takes the documented fallback within the bounds."""
-    ctl = QMMController(ControllerSettings(delay_weight="bounded", mode="exact"))
+    with Clarabel 0.11 it ends in NumericalError at small errors. The controller's step on the
+    same data (raw reference: a real 1 mm error, no zero-deviation shortcut) is certified
+    exactly when the solve is, else it is the documented bounded fallback."""
+    ctl = QMMController(ControllerSettings(delay_weight="bounded", mode="exact",
+                                           reference="raw"))
     out, cert = ctl._solve(_request(ctl, np.array([-1e-3, 0.0, 0.0, 0.0])))
+    r = ctl.step(0.0, (-1e-3, 0.0, 0.0, 0.0), 0.0)
     if out.kind == "solved":
         assert cert is not None and cert.ok, cert and cert.reason
         assert out.solution.W.shape == (4, 4)
+        assert r.status == Status.CERTIFIED
     else:
         assert out.kind in ("infeasible", "failure") and cert is None
-    r = ctl.step(0.0, (-1e-3, 0.0, 0.0, 0.0), 0.0)
-    assert r.status in (Status.CERTIFIED, Status.FALLBACK_INFEASIBLE,
-                        Status.FALLBACK_UNCERTIFIED)
+        assert r.status in (Status.FALLBACK_INFEASIBLE, Status.FALLBACK_UNCERTIFIED,
+                            Status.NO_GAIN), r
     assert np.all(np.isfinite(r.u)) and np.all(np.abs(r.u) <= ctl.u_max + 1e-12)

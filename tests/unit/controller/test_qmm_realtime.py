@@ -149,7 +149,8 @@ def test_no_solver_runs_online_and_a_sample_is_cheap(monkeypatch):
 
 def _random_request(ctl: QMMController, rng) -> SolveRequest:
     """Problem data unlike the table's training: independent random history entries, sizes
-    over four decades, random scheduling point and feed-forward offset."""
+    over five decades, random scheduling point and feed-forward offset (a seed the table
+    tool never uses)."""
     Dx = np.asarray(ctl.settings.scaling, dtype=float)
     size = 10 ** rng.uniform(-4.0, 1.0)
     xs = [rng.normal(size=4) / Dx * size for _ in range(ctl.d + 1)]
@@ -167,11 +168,9 @@ def _random_request(ctl: QMMController, rng) -> SolveRequest:
 def test_random_problem_data_never_seen_is_certified_or_refused(polytope):
     ctl = _ctl(polytope=polytope)
     rng = np.random.default_rng(20261215)       # the table tool uses seed 7
-    seeds = [np.concatenate(s["xs"]) for s in ctl.strategy.table.seeds]
     solved = refused = 0
     for _ in range(400):
         req = _random_request(ctl, rng)
-        assert min(np.abs(np.concatenate(req.xs) - s).max() for s in seeds) > 0.0
         out, cert = ctl._solve(req)
         if out.kind == "solved":
             assert cert.ok and _full_cert(ctl, req, out.solution).ok
@@ -199,8 +198,8 @@ def test_random_problem_data_coverage_against_the_exact_mode(polytope):
         o_rt, c_rt = rt._solve(req)
         o_ex, c_ex = ex._solve(req)
         ok_rt, ok_ex = o_rt.kind == "solved", c_ex is not None and c_ex.ok
-        if ok_rt:
-            assert o_rt.solution.gamma >= (1.0 - 1e-3) * o_ex.solution.gamma if ok_ex else True
+        if ok_rt and ok_ex:     # the table never beats the exact optimum by more than 0.1 %
+            assert o_rt.solution.gamma >= (1.0 - 1e-3) * o_ex.solution.gamma
         both += ok_rt and ok_ex
         ex_only += ok_ex and not ok_rt
         rt_only += ok_rt and not ok_ex
