@@ -142,7 +142,7 @@ class QMMController(Fmi2Slave):
             with warnings.catch_warnings(record=True) as caught:  # e.g. a table for other settings
                 warnings.simplefilter("always")
                 self._ctl = scv_qmm.QMMController(settings)
-        except (scv_qmm.SettingsError, ValueError, OSError) as exc:  # settings, shipped tables
+        except (ValueError, OSError) as exc:  # SettingsError (a ValueError), shipped tables
             return [str(exc)]
         for w in caught:                     # to the FMU logger (and the importer's log file)
             self.report(f"warning: {w.message}", Fmi2Status.warning)

@@ -36,9 +36,8 @@ import numpy as np
 from .augmented import (MODEL_FIELDS, AugmentedDesign, NestedSets, Selection, design_path,
                         load_design, set_eigs)
 from .controller import QMMController
-from .model import DesignModel
 from .polytope import Polytope
-from .reference import ConstantPlanner, QuinticPlanner, RateLimitPlanner, RefPoint, govern
+from .reference import RefPoint, govern
 from .settings import ControllerSettings, SettingsError
 from .status import Status, StepResult
 
@@ -105,8 +104,8 @@ def _law(ctl, ref: RefPoint, sel: Selection) -> tuple[np.ndarray, str]:
     return ref.u_ff + sel.u, detail + ", outermost gain saturated"
 
 
-class AugmentedController(QMMController):
-    """``mode="augmented"``: the offline nested augmented-state sets (see module docstring).
+class _WithSets(QMMController):
+    """A controller backed by the stored nested sets of ``settings.polytope``.
 
     Attributes
     ----------
@@ -117,36 +116,22 @@ class AugmentedController(QMMController):
     """
 
     def __init__(self, settings: ControllerSettings | None = None) -> None:
+        super().__init__(settings)
         t0 = time.perf_counter()
-        s = ControllerSettings() if settings is None else settings
-        if not isinstance(s, ControllerSettings):
-            raise SettingsError(f"settings must be ControllerSettings, got {type(s).__name__}")
-        probs = s.problems()
-        if probs:
-            raise SettingsError("invalid ControllerSettings: " + "; ".join(probs))
-        self.settings, self.d, self.u_max = s, s.delay, s.u_max_vec
-        self.model = DesignModel(V=s.V, L=s.L, R=s.R, Rn=s.Rn, m=s.m, n=s.n, sigma=s.sigma,
-                                 Cx0=s.Cx0, g=s.g, k_Rc=s.k_Rc, cavitator_in_A=s.cavitator_in_A)
-        self.polytope = Polytope(s.polytope, self.model, s.Ts)
-        self.vertices = [(v.Phi, v.Gd, v.G) for v in self.polytope.models]
-        self.strategy = None
-        self.design = load_for(s, self.polytope)
+        self.design = load_for(self.settings, self.polytope)
         self.sets = NestedSets(self.design)
-        if s.reference == "quintic":
-            self.planner = QuinticPlanner(self.model, self.u_max, s.Tm)
-        elif s.reference == "rate_limit":
-            self.planner = RateLimitPlanner(self.model, self.u_max, s.rate, s.Ts)
-        else:
-            self.planner = ConstantPlanner(self.model, self.u_max)
-        self._sol0 = None
-        self.reset()
-        self.build_time = time.perf_counter() - t0
-
-    def _solution(self, d: dict):
-        raise SettingsError("controller state: mode 'augmented' stores no LMI solution")
+        self.build_time += time.perf_counter() - t0
 
     def _select(self, ref: RefPoint) -> Selection:
         return self.sets.select(_deviation(self, ref), self.sets.scale(ref.tail))
+
+
+class AugmentedController(_WithSets):
+    """``mode="augmented"``: the offline nested augmented-state sets (see module docstring);
+    no LMI is solved online (``strategy`` is None)."""
+
+    def _solution(self, d: dict):
+        raise SettingsError("controller state: mode 'augmented' stores no LMI solution")
 
     def _step(self, t: object, x_meas: object, z_ref: object, pi: object) -> StepResult:
         begun = self._begin(t, x_meas, z_ref, pi)
@@ -189,8 +174,9 @@ class AugmentedController(QMMController):
         return ref, sel, tally[0]
 
 
-class ExactAugmentedController(QMMController):
-    """``mode="exact_augmented"``: online LK QMM step, checked against and backed by the sets.
+class ExactAugmentedController(_WithSets):
+    """``mode="exact_augmented"`` / ``"realtime_augmented"``: the online LK QMM step (exact or
+    real-time strategy), checked against and backed by the sets.
 
     Per sample, with ``xi`` the augmented deviation and ``E(s)`` the smallest stored member
     containing it (:meth:`NestedSets.select`):
@@ -207,24 +193,12 @@ class ExactAugmentedController(QMMController):
     whichever law produced it (docs/augmented.md, "exact_augmented").
     """
 
-    def __init__(self, settings: ControllerSettings | None = None) -> None:
-        super().__init__(settings)
-        t0 = time.perf_counter()
-        self.design = load_for(self.settings, self.polytope)
-        self.sets = NestedSets(self.design)
-        self.build_time += time.perf_counter() - t0
-
-    def _ref(self, res: StepResult, t: object, x_meas: object, z_ref: object,
-             pi: object) -> RefPoint:
-        """The reference point the LK step used at this sample (kept by ``QMMController._step``)."""
-        return self._ref_k
-
     def _step(self, t: object, x_meas: object, z_ref: object, pi: object) -> StepResult:
         res = super()._step(t, x_meas, z_ref, pi)
         if res.status not in (Status.CERTIFIED, Status.FALLBACK_INFEASIBLE,
                               Status.FALLBACK_UNCERTIFIED, Status.NO_GAIN):
             return res                                    # bad input: held command
-        ref = self._ref(res, t, x_meas, z_ref, pi)
+        ref = self._ref_k                                 # the LK step's reference point
         xi = _deviation(self, ref)
         a = self.sets.scale(ref.tail)
         sel = self.sets.select(xi, a)

@@ -33,11 +33,12 @@ from .status import Status, StepResult
 __all__ = ["QMMController", "STRATEGIES"]
 
 STRATEGIES = {"exact": ExactStrategy, "realtime": RealtimeStrategy,
-              "realtime_augmented": RealtimeStrategy,
-              "exact_augmented": ExactStrategy}
+              "realtime_augmented": RealtimeStrategy, "exact_augmented": ExactStrategy,
+              "augmented": None}
 """Solver strategy per ``ControllerSettings.mode``: ``from_settings(settings, vertices)`` and
 ``solve(request, previous_solution, check) -> (SolveOutcome, Certificate | None)``, plus the
-attributes ``Q1h``, ``Rh``, ``Nb`` used by the certificate."""
+attributes ``Q1h``, ``Rh``, ``Nb`` used by the certificate and ``handles_zero_deviation``;
+None: the mode solves nothing online."""
 
 CONTROLLERS = {"augmented": "augmented_controller.AugmentedController",
                "realtime_augmented": "augmented_controller.ExactAugmentedController",
@@ -99,7 +100,8 @@ class QMMController:
                                  Cx0=s.Cx0, g=s.g, k_Rc=s.k_Rc, cavitator_in_A=s.cavitator_in_A)
         self.polytope = Polytope(s.polytope, self.model, s.Ts)
         self.vertices = [(v.Phi, v.Gd, v.G) for v in self.polytope.models]
-        self.strategy = STRATEGIES[s.mode].from_settings(s, self.vertices)
+        strategy = STRATEGIES[s.mode]
+        self.strategy = None if strategy is None else strategy.from_settings(s, self.vertices)
         if s.reference == "quintic":
             self.planner = QuinticPlanner(self.model, self.u_max, s.Tm)
         elif s.reference == "rate_limit":
@@ -108,7 +110,7 @@ class QMMController:
             self.planner = ConstantPlanner(self.model, self.u_max)
         self._sol0: Solution | None = None
         self.reset()
-        if s.initial_gain:
+        if s.initial_gain and self.strategy is not None:
             out, cert = self._probe(self.polytope.discrete(self.polytope.weights(np.zeros(2))))
             self._sol0 = out.solution if cert is not None and cert.ok else None
             self.reset()
@@ -346,7 +348,7 @@ class QMMController:
             return certify(sol, req.xs, req.current, self.vertices, st.Q1h, st.Rh, st.Nb,
                            req.u_lo, req.u_hi, req.tail, self.settings.cert_tol)
 
-        if not getattr(st, "handles_zero_deviation", False) and \
+        if not st.handles_zero_deviation and \
                 float(np.linalg.norm(np.concatenate(req.xs) * np.tile(st.Dx, self.d + 1))) \
                 <= self.settings.norm_floor:
             return self._solve_zero(req, check)

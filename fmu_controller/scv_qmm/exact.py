@@ -105,6 +105,7 @@ class ExactStrategy:
     """
 
     name = "exact"
+    handles_zero_deviation = False  # a zero deviation is degenerate: the controller's own path
 
     def __init__(self, vertices: list[tuple], Q1: np.ndarray, R: np.ndarray, d: int,
                  scaling: np.ndarray, norm_floor: float, delay_weight: str, w_max: float,

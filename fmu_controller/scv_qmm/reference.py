@@ -124,9 +124,10 @@ class QuinticPlanner:
         """
         c = self.coef
         if np.ndim(t) == 0:  # one sample: Horner in floats, the same operations as polyval
-            s = min(max(float(t) - self.t0, 0.0), self.Tm)
-            if float(t) - self.t0 >= self.Tm:
+            s = float(t) - self.t0
+            if s >= self.Tm:
                 return np.array([self.target, 0.0, 0.0, 0.0])
+            s = max(s, 0.0)
             return np.array([_horner(a, s) for a in (c, self._d1, self._d2, self._d3)])
         s = np.clip(np.asarray(t, dtype=float) - self.t0, 0.0, self.Tm)
         P = np.polynomial.polynomial
