@@ -61,11 +61,13 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _console(level: str) -> logging.Handler:
+def _console(level: str, logger_name: str = "orchestrator",
+             formatter: logging.Formatter | None = None) -> logging.Handler:
+    """A stderr handler at ``level`` on ``logger_name`` (remove it when done)."""
     handler = logging.StreamHandler(sys.stderr)
     handler.setLevel(getattr(logging, level.upper()))
-    handler.setFormatter(_ShortNames())
-    logger = logging.getLogger("orchestrator")
+    handler.setFormatter(_ShortNames() if formatter is None else formatter)
+    logger = logging.getLogger(logger_name)
     logger.setLevel(logging.DEBUG)
     logger.addHandler(handler)
     return handler

@@ -5,7 +5,8 @@ FMU can cause (an error status mid-run) is one of these classes; the CLI turns e
 readable message and a non-zero exit status, never a traceback.
 
     OrchestratorError
-    +-- ScenarioError(ValueError)       the scenario file or its FMUs do not fit (all problems)
+    +-- ProblemsError(ValueError)        an input file is wrong (all problems, with YAML paths)
+    |   +-- ScenarioError                the scenario file or its FMUs do not fit
     +-- OutputExistsError(FileExistsError)   the results folder would be overwritten
     +-- FmuLoadError                     an FMU cannot be unpacked or instantiated
     +-- SimulationError(RuntimeError)    an FMU failed during the run
@@ -40,23 +41,32 @@ class Problem:
         return f"{self.path}: {self.message}" if self.path else self.message
 
 
-class ScenarioError(OrchestratorError, ValueError):
-    """A scenario is invalid; carries every problem found, not only the first.
+class ProblemsError(OrchestratorError, ValueError):
+    """An input file is invalid; carries every problem found, not only the first.
 
     Parameters
     ----------
     source : str
-        The scenario file (or a label for an in-memory scenario).
+        The file (or a label for in-memory data).
     problems : list of Problem
         All problems, in file order where possible.
     """
+
+    kind = "input"
+    """What the file is, for the message head (``"<kind> <source> has N problems:"``)."""
 
     def __init__(self, source: str, problems: list[Problem]) -> None:
         self.source = source
         self.problems = list(problems)
         n = len(self.problems)
-        head = f"scenario {source} has {n} problem{'s' if n != 1 else ''}:"
+        head = f"{self.kind} {source} has {n} problem{'s' if n != 1 else ''}:"
         super().__init__("\n".join([head, *(f"  - {p}" for p in self.problems)]))
+
+
+class ScenarioError(ProblemsError):
+    """A scenario is invalid (the file, or its fit to the FMUs); carries every problem found."""
+
+    kind = "scenario"
 
 
 class OutputExistsError(OrchestratorError, FileExistsError):

@@ -125,6 +125,12 @@ def _finite(x: float | None) -> float | None:
     return x if x is None or math.isfinite(x) else None
 
 
+METRIC_KEYS = ("settling_time_s", "settling_band", "overshoot_percent", "peak_abs_delta_f_deg",
+               "peak_abs_delta_c_deg", "last_contact_time_s", "solve_time_median_s",
+               "solve_time_p99_s", "fallback_count", "fallbacks_by_status")
+"""Keys of :func:`compute_metrics` (the ``metrics`` section of ``summary.json``), in order."""
+
+
 def compute_metrics(t: np.ndarray, signals: dict[str, np.ndarray],
                     band: float = 0.02) -> dict[str, object]:
     """All summary metrics from full-rate signals.

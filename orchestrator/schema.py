@@ -23,7 +23,7 @@ import yaml
 from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
                       model_validator)
 
-from .errors import Problem, ScenarioError
+from .errors import Problem, ProblemsError, ScenarioError
 
 #: Real-valued scalar of the file: a YAML int or float, never a string or a bool.
 Seconds = Annotated[float, Field(strict=True, allow_inf_nan=False)]
@@ -227,9 +227,10 @@ def _unwrap(annotation: Any) -> Any:
             return annotation
 
 
-def _keys_at(loc: tuple[Any, ...]) -> list[str]:
-    """Keys allowed by the schema in the mapping at ``loc`` (for misspelling suggestions)."""
-    node: Any = Scenario
+def _keys_at(loc: tuple[Any, ...], root: Any = None) -> list[str]:
+    """Keys allowed by the schema ``root`` (default :class:`Scenario`) in the mapping at
+    ``loc`` (for misspelling suggestions)."""
+    node: Any = Scenario if root is None else root
     for part in loc:
         node = _unwrap(node)
         origin = typing.get_origin(node)
@@ -338,17 +339,26 @@ def load_scenario(path: str | Path) -> Scenario:
         Unreadable file, malformed YAML (with line and column) or schema problems.
     """
     path = Path(path)
+    return parse_scenario(read_yaml(path, ScenarioError), str(path),
+                          default_name=file_stem(path, "scenario"))
+
+
+def read_yaml(path: Path, error: type[ProblemsError]) -> Any:
+    """Parse a YAML file; unreadable or malformed files raise ``error`` with line and column."""
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ScenarioError(str(path), [Problem("", f"cannot read the file: {exc.strerror}")]) \
-            from None
+        raise error(str(path), [Problem("", f"cannot read the file: {exc.strerror}")]) from None
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
         what = getattr(exc, "problem", None) or str(exc)
-        raise ScenarioError(str(path), [Problem("", f"malformed YAML, {where}{what}")]) from None
-    stem = "".join(c if c.isalnum() or c in "_.-" else "_" for c in path.stem) or "scenario"
-    return parse_scenario(data, str(path), default_name=stem)
+        raise error(str(path), [Problem("", f"malformed YAML, {where}{what}")]) from None
+
+
+def file_stem(path: Path, default: str) -> str:
+    """The file name without suffix, as a safe default name (results/<name>/)."""
+    return "".join(c if c.isalnum() or c in "_.-" else "_" for c in path.stem) or default
+

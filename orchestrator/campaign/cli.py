@@ -14,12 +14,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from ..cli import EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, _console, _fmt
 from ..errors import OrchestratorError
 from ..resolve import FMU_DIR_ENV
 from .plan import prepare_campaign
 from .runner import SweepOptions, SweepReport, run_campaign
-
-EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,10 +58,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _fmt(x: object, unit: str = "") -> str:
-    return "n/a" if x is None else f"{x:.3g}{unit}"
-
-
 def closing_line(result: SweepReport) -> str:
     """One line: runs, failures, the settling-time distribution, where the results are."""
     r = result.report["runs"]
@@ -92,12 +87,9 @@ def _check_args(args: argparse.Namespace) -> str | None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``orchestrate sweep``; returns the exit status (see the module docstring)."""
     args = build_parser().parse_args(argv)
-    handler = logging.StreamHandler(sys.stderr)
-    handler.setLevel(getattr(logging, args.log_level.upper()))
-    handler.setFormatter(logging.Formatter("%(levelname)s: campaign: %(message)s"))
+    handler = _console(args.log_level, "orchestrator.campaign",
+                       logging.Formatter("%(levelname)s: campaign: %(message)s"))
     logger = logging.getLogger("orchestrator.campaign")
-    logger.setLevel(logging.DEBUG)
-    logger.addHandler(handler)
     try:
         problem = _check_args(args)
         if problem:

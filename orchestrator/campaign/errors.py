@@ -1,7 +1,7 @@
 """Errors of the campaign runner (each is an :class:`~orchestrator.errors.OrchestratorError`).
 
     OrchestratorError
-    +-- CampaignError(ValueError)        the campaign file, or its fit to the base scenario and
+    +-- CampaignError (a ProblemsError)  the campaign file, or its fit to the base scenario and
     |                                    the FMUs, is wrong (every problem, with its YAML path)
     +-- CampaignStateError               the output folder holds something else (another
     |                                    campaign, or results without a campaign manifest)
@@ -10,26 +10,14 @@
 
 from __future__ import annotations
 
-from ..errors import OrchestratorError, Problem
+from ..errors import OrchestratorError, ProblemsError
 
 
-class CampaignError(OrchestratorError, ValueError):
-    """A campaign is invalid; carries every problem found.
+class CampaignError(ProblemsError):
+    """A campaign is invalid (the file, or its fit to the base scenario and the FMUs); carries
+    every problem found, each with its YAML path in the campaign file."""
 
-    Parameters
-    ----------
-    source : str
-        The campaign file.
-    problems : list of Problem
-        All problems, each with its YAML path in the campaign file.
-    """
-
-    def __init__(self, source: str, problems: list[Problem]) -> None:
-        self.source = source
-        self.problems = list(problems)
-        n = len(self.problems)
-        head = f"campaign {source} has {n} problem{'s' if n != 1 else ''}:"
-        super().__init__("\n".join([head, *(f"  - {p}" for p in self.problems)]))
+    kind = "campaign"
 
 
 class CampaignStateError(OrchestratorError):

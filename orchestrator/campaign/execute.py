@@ -29,6 +29,7 @@ import numpy as np
 import yaml
 
 from ..recorder import read_csv
+from ..resolve import FMU_DIR_ENV
 
 #: Environment variables set to 1 in a run's process unless already set: one BLAS/OpenMP
 #: thread per run, so parallel runs do not oversubscribe the cores (and results do not depend
@@ -239,10 +240,16 @@ def _command(scenario: Path, out: Path, plots: bool, temporary: bool) -> list[st
     return cmd if plots else cmd + ["--no-plots"]
 
 
+def repo_on_path() -> dict[str, str]:
+    """``PYTHONPATH`` with this repository first (for run and Dask worker processes)."""
+    path = os.environ.get("PYTHONPATH")
+    return {"PYTHONPATH": os.pathsep.join([str(_REPO)] + ([path] if path else []))}
+
+
 def _environment() -> dict[str, str]:
     env = dict(os.environ)
-    env.pop("SCV_FMU_DIR", None)           # the run's scenario names its FMUs absolutely
-    env["PYTHONPATH"] = os.pathsep.join([str(_REPO)] + [p for p in [env.get("PYTHONPATH")] if p])
+    env.pop(FMU_DIR_ENV, None)             # the run's scenario names its FMUs absolutely
+    env.update(repo_on_path())
     for key in SINGLE_THREAD_ENV:
         env.setdefault(key, "1")
     return env

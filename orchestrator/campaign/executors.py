@@ -15,7 +15,6 @@ results do not depend on the executor, the number of workers or the completion o
 from __future__ import annotations
 
 import logging
-import os
 import threading
 import uuid
 from collections.abc import Iterator, Sequence
@@ -23,7 +22,7 @@ from concurrent.futures import Future, ThreadPoolExecutor, as_completed
 from typing import Any
 
 from .errors import ExecutorError
-from .execute import _REPO, RunResult, RunTask, execute
+from .execute import _REPO, RunResult, RunTask, execute, repo_on_path
 
 log = logging.getLogger("orchestrator.campaign")
 #: Seconds to wait for a first worker of an existing scheduler that has none yet.
@@ -33,9 +32,8 @@ CONNECT_TIMEOUT_S = 10.0
 
 
 class Executor:
-    """Base: ``with executor: for result in executor.run(tasks): ...``; ``cancel()`` stops."""
-
-    kind = "base"
+    """Base: ``for result in executor.run(tasks): ...``; ``cancel()`` stops, ``close()``
+    releases the workers."""
 
     def __init__(self) -> None:
         self.workers = 1
@@ -49,17 +47,9 @@ class Executor:
     def close(self) -> None:
         """Release the workers."""
 
-    def __enter__(self) -> Executor:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
 
 class LocalExecutor(Executor):
     """``workers`` runs at a time, each in a fresh process of this machine."""
-
-    kind = "local"
 
     def __init__(self, workers: int) -> None:
         super().__init__()
@@ -83,12 +73,6 @@ class LocalExecutor(Executor):
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _repo_on_path() -> dict[str, str]:
-    """Environment for Dask worker processes: this package importable."""
-    path = os.environ.get("PYTHONPATH")
-    return {"PYTHONPATH": os.pathsep.join([str(_REPO)] + ([path] if path else []))}
-
-
 class DaskExecutor(Executor):
     """Runs as ``dask.distributed`` tasks: a LocalCluster or an existing scheduler.
 
@@ -99,8 +83,6 @@ class DaskExecutor(Executor):
     scheduler : str or None
         Address of an existing scheduler (``tcp://host:8786``); None starts a LocalCluster.
     """
-
-    kind = "dask"
 
     def __init__(self, workers: int, scheduler: str | None = None) -> None:
         super().__init__()
@@ -119,9 +101,8 @@ class DaskExecutor(Executor):
         else:
             self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                          processes=True, dashboard_address=None,
-                                         silence_logs=logging.ERROR, env=_repo_on_path())
+                                         silence_logs=logging.ERROR, env=repo_on_path())
             self._client = Client(self._cluster)
-        self.address = self._client.scheduler.address
         self.workers = self._check_workers(scheduler) or workers
         self._futures: list[Any] = []
 

@@ -13,25 +13,23 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from ..checks import _TYPES, build_plan
 from ..errors import Problem, ScenarioError
+from ..metrics import METRIC_KEYS
 from ..plan import convert_value
 from ..resolve import override_dir, read_descriptions
-from ..schema import load_scenario, parse_scenario, suggest
+from ..schema import file_stem, parse_scenario, read_yaml, suggest
 from .design import RunPoint, Target, apply_target, expand, merge, parse_target, \
     run_document
 from .errors import CampaignError
-from .schema import Campaign, load_campaign, read_yaml
+from .schema import Campaign, load_campaign
 
 #: Keys of ``summary.json`` a metric name without a dot may name (``metrics.<key>`` first).
-SUMMARY_METRICS = ("settling_time_s", "settling_band", "overshoot_percent",
-                   "peak_abs_delta_f_deg", "peak_abs_delta_c_deg", "last_contact_time_s",
-                   "solve_time_median_s", "solve_time_p99_s", "fallback_count",
-                   "fallbacks_by_status")
+SUMMARY_METRICS = METRIC_KEYS
 SUMMARY_TOP = ("scenario", "completed", "final_time_s")
 #: Failing runs reported in detail when the runs do not pass the scenario checks.
 MAX_RUN_REPORTS = 3
@@ -110,14 +108,15 @@ def file_sha256(path: Path) -> str:
 def _base_document(campaign: Campaign, base_path: Path, source: str
                    ) -> tuple[dict[str, Any], Any]:
     """Base scenario document with the overrides merged, and its validated Scenario."""
-    load_scenario(base_path)                       # the base on its own: its own messages
-    doc = merge(read_yaml(base_path), campaign.overrides)
+    data = read_yaml(base_path, ScenarioError)
+    name = file_stem(base_path, "scenario")
+    parse_scenario(data, str(base_path), default_name=name)  # the base alone: its own messages
+    doc = merge(data, campaign.overrides)
     try:
-        spec = parse_scenario(doc, str(base_path), default_name=base_path.stem)
+        spec = parse_scenario(doc, str(base_path), default_name=name)
     except ScenarioError as exc:
         raise CampaignError(source, [Problem(f"overrides.{p.path}" if p.path else "overrides",
                                              p.message) for p in exc.problems]) from None
-    doc["name"] = spec.name
     return doc, spec
 
 
@@ -275,7 +274,7 @@ def prepare_campaign(path: str | Path, fmu_dir: str | Path | None = None) -> Cam
         doc["system"]["instances"][inst]["fmu"] = str(fmu_path)
     doc.get("run", {}).pop("output", None)
     hashes = {str(p): file_sha256(p) for p in sorted(set(paths.values()))}
-    plan = CampaignPlan(campaign.name or path.stem, source, campaign, base_path, doc, targets,
+    plan = CampaignPlan(campaign.name, source, campaign, base_path, doc, targets,
                         tuple(expand(campaign)), 0, hashes)
     steps, problems = _check_runs(plan, paths, mds)
     if problems:
@@ -292,5 +291,4 @@ def prepare_campaign(path: str | Path, fmu_dir: str | Path | None = None) -> Cam
         "outputs": _sha({"metrics": c.metrics, "trace": c.trace.model_dump(),
                          "keep_runs": c.keep_runs, "run_plots": c.run_plots}),
     }
-    return CampaignPlan(plan.name, source, campaign, base_path, doc, targets, plan.runs, steps,
-                        hashes, parts)
+    return replace(plan, steps=steps, parts=parts)

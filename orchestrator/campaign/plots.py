@@ -1,4 +1,4 @@
-"""Campaign figures (matplotlib, Agg backend): z(t) envelope, metric histograms, failure map.
+"""Campaign figures (matplotlib ``Figure``, no pyplot): z(t) envelope, metric histograms, failure map.
 
 - ``envelope_z.png``: the first trace signal (the depth z by default) over the ok runs on the
   first ok run's time grid: min-max band, 5-95 % band, median, the reference (dashed; its band
@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..recorder import Table
+from .plan import CampaignPlan
 from .report import _number, metric_names, metric_value
 
 ENVELOPE = "envelope_z.png"
@@ -25,11 +26,20 @@ HISTOGRAMS = "histograms.png"
 FAILURE_MAP = "failure_map.png"
 
 
-def _pyplot() -> Any:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+def _figure(**kw: Any) -> Any:
+    """A matplotlib Figure: no GUI backend, no global figure state (as orchestrator.plots)."""
+    from matplotlib.figure import Figure
+    return Figure(**kw)
+
+
+def _save(fig: Any, path: Path, ax: Any = None) -> bool:
+    """Grid and legend on ``ax`` (if given), tight layout, write the PNG."""
+    if ax is not None:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return True
 
 
 def plot_envelope(path: Path, name: str, traces: dict[str, tuple[str, Table]]) -> bool:
@@ -37,10 +47,10 @@ def plot_envelope(path: Path, name: str, traces: dict[str, tuple[str, Table]]) -
     ok = [t for s, t in traces.values() if s == "ok" and len(t.time)]
     if not ok:
         return False
-    plt = _pyplot()
     grid = max(ok, key=lambda t: len(t.time)).time
     z = np.array([np.interp(grid, t.time, t.values[:, 0]) for t in ok])
-    fig, ax = plt.subplots(figsize=(9, 5))
+    fig = _figure(figsize=(9, 5))
+    ax = fig.subplots()
     ax.fill_between(grid, z.min(0), z.max(0), color="C0", alpha=0.18, label="min-max")
     if len(ok) >= 3:
         ax.fill_between(grid, np.percentile(z, 5, 0), np.percentile(z, 95, 0), color="C0",
@@ -60,15 +70,10 @@ def plot_envelope(path: Path, name: str, traces: dict[str, tuple[str, Table]]) -
     ax.set_xlabel("time [s]")
     ax.set_ylabel(ok[0].names[0])
     ax.set_title(f"{name}: {ok[0].names[0]} over {len(ok)} runs")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return True
+    return _save(fig, path, ax)
 
 
-def plot_histograms(path: Path, name: str, plan: Any, rows: list[dict[str, Any]]) -> bool:
+def plot_histograms(path: Path, plan: CampaignPlan, rows: list[dict[str, Any]]) -> bool:
     """One histogram per metric with values over the ok runs."""
     ok = [r for r in rows if r["status"] == "ok"]
     data = {}
@@ -78,10 +83,10 @@ def plot_histograms(path: Path, name: str, plan: Any, rows: list[dict[str, Any]]
             data[m] = vals
     if not data:
         return False
-    plt = _pyplot()
     cols = min(3, len(data))
     nrows = math.ceil(len(data) / cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(4 * cols, 3 * nrows), squeeze=False)
+    fig = _figure(figsize=(4 * cols, 3 * nrows))
+    axes = fig.subplots(nrows, cols, squeeze=False)
     for ax, (m, vals) in zip(axes.flat, data.items()):
         ax.hist(vals, bins=min(30, max(5, int(math.sqrt(len(vals))) * 2)), color="C0",
                 edgecolor="white")
@@ -89,11 +94,8 @@ def plot_histograms(path: Path, name: str, plan: Any, rows: list[dict[str, Any]]
         ax.grid(True, alpha=0.3)
     for ax in list(axes.flat)[len(data):]:
         ax.set_visible(False)
-    fig.suptitle(f"{name}: metrics over {len(ok)} ok runs")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return True
+    fig.suptitle(f"{plan.name}: metrics over {len(ok)} ok runs")
+    return _save(fig, path)
 
 
 def _axis(values: list[Any]) -> tuple[np.ndarray, list[str] | None]:
@@ -105,12 +107,11 @@ def _axis(values: list[Any]) -> tuple[np.ndarray, list[str] | None]:
     return np.array([cats.index(str(v)) for v in values], dtype=float), cats
 
 
-def plot_failure_map(path: Path, name: str, plan: Any, rows: list[dict[str, Any]]) -> bool:
+def plot_failure_map(path: Path, plan: CampaignPlan, rows: list[dict[str, Any]]) -> bool:
     """The runs over one or two factors, marked by outcome."""
     factors = list(plan.campaign.report.failure_map or list(plan.factors)[:2])
     if not rows or not factors:
         return False
-    plt = _pyplot()
     x, xcats = _axis([r["values"][factors[0]] for r in rows])
     if len(factors) > 1:
         y, ycats = _axis([r["values"][factors[1]] for r in rows])
@@ -119,7 +120,8 @@ def plot_failure_map(path: Path, name: str, plan: Any, rows: list[dict[str, Any]
     kinds = np.array(["failed" if r["status"] != "ok" else
                       ("not settled" if metric_value(r, "settling_time_s") is None else "ok")
                       for r in rows])
-    fig, ax = plt.subplots(figsize=(7, 5 if len(factors) > 1 else 2.5))
+    fig = _figure(figsize=(7, 5 if len(factors) > 1 else 2.5))
+    ax = fig.subplots()
     styles = {"ok": ("o", "tab:green"), "not settled": ("^", "tab:orange"),
               "failed": ("x", "tab:red")}
     for kind, (marker, color) in styles.items():
@@ -136,10 +138,5 @@ def plot_failure_map(path: Path, name: str, plan: Any, rows: list[dict[str, Any]
             ax.set_yticks(range(len(ycats)), ycats)
     else:
         ax.set_yticks([])
-    ax.set_title(f"{name}: outcome of {len(rows)} runs")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return True
+    ax.set_title(f"{plan.name}: outcome of {len(rows)} runs")
+    return _save(fig, path, ax)

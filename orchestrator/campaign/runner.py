@@ -143,8 +143,8 @@ def finish(store: CampaignStore, plan: CampaignPlan, plots: bool,
             if t is not None:
                 traces[r["run_id"]] = (r["status"], t)
         jobs = [(ENVELOPE, lambda p: plot_envelope(p, plan.name, traces)),
-                (HISTOGRAMS, lambda p: plot_histograms(p, plan.name, plan, rows)),
-                (FAILURE_MAP, lambda p: plot_failure_map(p, plan.name, plan, rows))]
+                (HISTOGRAMS, lambda p: plot_histograms(p, plan, rows)),
+                (FAILURE_MAP, lambda p: plot_failure_map(p, plan, rows))]
         for name, draw in jobs:
             try:
                 if draw(store.out / name):
@@ -162,9 +162,8 @@ def _execute(executor: Executor, tasks: list[RunTask], store: CampaignStore,
     new = 0
     try:
         for result in executor.run(tasks):
-            if result.failure_kind == "interrupted":
-                continue                   # not a property of the run: redone on resume
-            store.record(result)
+            if store.record(result) is None:
+                continue                   # interrupted: not recorded, redone on resume
             new += 1
             progress.update(result.status)
             log.info("%s %s%s (%.1f s)", result.run_id, result.status,

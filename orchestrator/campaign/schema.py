@@ -10,16 +10,16 @@ FMUs. See ``docs/campaigns.md`` for the format with an example.
 from __future__ import annotations
 
 import re
-import typing
+from functools import partial
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, \
     model_validator
 
 from ..errors import Problem
-from ..schema import ScalarValue, _scalar, _unwrap, problem_from_error, suggest
+from ..schema import (ScalarValue, _keys_at, _scalar, file_stem, problem_from_error,
+                      read_yaml, suggest)
 from .errors import CampaignError
 
 Number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
@@ -231,26 +231,6 @@ _UNION_BRANCHES = ("str", "list[str]")
 """pydantic location parts naming a union branch (not YAML keys)."""
 
 
-def _keys_at(loc: tuple[Any, ...]) -> list[str]:
-    """Keys the schema allows in the mapping at ``loc`` (for misspelling suggestions)."""
-    node: Any = Campaign
-    for part in loc:
-        node = _unwrap(node)
-        if isinstance(node, type) and issubclass(node, BaseModel):
-            field = node.model_fields.get(str(part))
-            if field is None:
-                return []
-            node = field.annotation
-        elif typing.get_origin(node) in (list, dict):
-            node = typing.get_args(node)[-1]
-        else:
-            return []
-    node = _unwrap(node)
-    if isinstance(node, type) and issubclass(node, BaseModel):
-        return list(node.model_fields)
-    return []
-
-
 def parse_campaign(data: Any, source: str, default_name: str = "campaign") -> Campaign:
     """Validate parsed YAML against the schema; raises CampaignError with every problem."""
     if not isinstance(data, dict):
@@ -260,7 +240,7 @@ def parse_campaign(data: Any, source: str, default_name: str = "campaign") -> Ca
     try:
         campaign = Campaign.model_validate(data)
     except ValidationError as exc:
-        problems = list(dict.fromkeys(problem_from_error(e, _keys_at, _UNION_BRANCHES) for e in exc.errors()))
+        problems = list(dict.fromkeys(problem_from_error(e, partial(_keys_at, root=Campaign), _UNION_BRANCHES) for e in exc.errors()))
         raise CampaignError(source, problems) from None
     problems = semantic_problems(campaign)
     if problems:
@@ -270,23 +250,8 @@ def parse_campaign(data: Any, source: str, default_name: str = "campaign") -> Ca
     return campaign
 
 
-def read_yaml(path: Path, error: type[CampaignError] = CampaignError) -> Any:
-    """Parse a YAML file; unreadable or malformed files raise ``error`` with line and column."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise error(str(path), [Problem("", f"cannot read the file: {exc.strerror}")]) from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        what = getattr(exc, "problem", None) or str(exc)
-        raise error(str(path), [Problem("", f"malformed YAML, {where}{what}")]) from None
-
-
 def load_campaign(path: str | Path) -> Campaign:
     """Read and validate a campaign YAML file (shape only; no scenario or FMU is read)."""
     path = Path(path)
-    stem = "".join(c if c.isalnum() or c in "_.-" else "_" for c in path.stem) or "campaign"
-    return parse_campaign(read_yaml(path), str(path), default_name=stem)
+    return parse_campaign(read_yaml(path, CampaignError), str(path),
+                          default_name=file_stem(path, "campaign"))

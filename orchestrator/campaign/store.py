@@ -150,8 +150,7 @@ class CampaignStore:
                 row = json.loads(line)
             except ValueError:
                 continue                   # cut short by an interruption: the run is redone
-            if isinstance(row, dict) and row.get("run_id") in self._points and \
-                    row.get("failure_kind") != "interrupted":
+            if isinstance(row, dict) and row.get("run_id") in self._points:
                 rows[row["run_id"]] = row
         return rows
 
@@ -170,8 +169,14 @@ class CampaignStore:
             del self.rows[k]
         return len(failed)
 
-    def record(self, result: RunResult) -> dict[str, Any]:
-        """Write the run's trace, then append its row (flushed to disk); returns the row."""
+    def record(self, result: RunResult) -> dict[str, Any] | None:
+        """Write the run's trace, then append its row (flushed to disk); returns the row.
+
+        An interrupted run is not a property of the run: nothing is written (None), so it is
+        redone on resume.
+        """
+        if result.failure_kind == "interrupted":
+            return None
         if result.trace is not None:
             self._write_trace(result.run_id, result.trace)
         row = row_of(self._points[result.run_id], result)

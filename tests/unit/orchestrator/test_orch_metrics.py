@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.metrics import (compute_metrics, fallback_counts, last_nonzero_time,
-                                  overshoot_percent, peak_abs_deg, reference_change,
-                                  settling_time, solve_time_stats)
+from orchestrator.metrics import (METRIC_KEYS, compute_metrics, fallback_counts,
+                                  last_nonzero_time, overshoot_percent, peak_abs_deg,
+                                  reference_change, settling_time, solve_time_stats)
 
 T = np.round(np.arange(0, 1251) * 0.008, 12)          # 10 s at 8 ms
 
@@ -104,3 +104,7 @@ def test_compute_metrics_is_json_ready_and_tolerates_missing_signals():
     assert out["fallback_count"] == 0 and out["last_contact_time_s"] is None
     empty = compute_metrics(np.array([]), {})
     assert all(v in (None, {}, 0.02) for v in empty.values())
+
+
+def test_metric_keys_name_what_compute_metrics_returns():
+    assert tuple(compute_metrics(np.linspace(0.0, 1.0, 11), {})) == METRIC_KEYS
