@@ -1,4 +1,4 @@
-"""Helpers for tests that must run FMU code in a fresh interpreter."""
+"""Helpers for tests: FMU code in a fresh interpreter, the repository's command-line tools."""
 from __future__ import annotations
 
 import json
@@ -9,6 +9,16 @@ import textwrap
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_tool(relpath: str):
+    """Import a script of the repository (e.g. ``fmu_controller/tools/x.py``) as a module."""
+    import importlib.util
+    path = ROOT / relpath
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def run_python(code: str, *args: str, timeout: float = 600, cwd: Path | None = None,

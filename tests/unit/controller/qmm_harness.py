@@ -8,7 +8,7 @@ at 0.5 ms and a history buffer for the delay (midpoint stages interpolated).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -91,6 +91,12 @@ class Run:
     status: np.ndarray
     contact: np.ndarray
     z_applied: np.ndarray
+    results: list = field(default_factory=list)
+    """The controller's StepResult per sample (status, aug_level, detail, ...)."""
+
+    @property
+    def aug_level(self) -> np.ndarray:
+        return np.array([r.aug_level for r in self.results])
 
     def settling_time(self, z_target: float, band: float = 0.02) -> float:
         """First time after which ``|z - z_target| <= band |z_target|`` for good [s]."""
@@ -109,18 +115,22 @@ class Run:
         return float(self.t[idx[-1]]) if idx.size else -1.0
 
 
-def closed_loop(ctl, plant, z_target: float, T: float) -> Run:
-    """Run ``ctl`` against ``plant`` for ``T`` seconds at ``TS`` (t_k = k TS)."""
+def closed_loop(ctl, plant, z_target: float, T: float, z_limit: float = 100.0) -> Run:
+    """Run ``ctl`` against ``plant`` for ``T`` seconds at ``TS`` (t_k = k TS); a run whose
+    depth leaves ``z_limit`` [m] (or turns non-finite) ends at that sample."""
     n = int(round(T / TS))
     t = np.arange(n) * TS
     X, U = np.zeros((n, 4)), np.zeros((n, 2))
     S, C, Z = np.zeros(n, int), np.zeros(n, int), np.zeros(n)
+    results = []
     for k in range(n):
         X[k] = plant.x
         r = ctl.step(t[k], X[k], z_target)
+        results.append(r)
         U[k], S[k], Z[k] = r.u, r.status, r.z_ref_applied
         plant.step(r.u, TS)
         C[k] = plant.contact
-        if not np.all(np.isfinite(plant.x)) or abs(plant.x[0]) > 100.0:
-            return Run(t[:k + 1], X[:k + 1], U[:k + 1], S[:k + 1], C[:k + 1], Z[:k + 1])
-    return Run(t, X, U, S, C, Z)
+        if not np.all(np.isfinite(plant.x)) or abs(plant.x[0]) > z_limit:
+            return Run(t[:k + 1], X[:k + 1], U[:k + 1], S[:k + 1], C[:k + 1], Z[:k + 1],
+                       results)
+    return Run(t, X, U, S, C, Z, results)

@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from qmm_harness import closed_loop, make_plant
+from support import load_tool
 from scv_qmm import ControllerSettings, QMMController, SettingsError, Status
 from scv_qmm import augmented as aug
 from scv_qmm.augmented_controller import AugmentedController, ExactAugmentedController
@@ -125,16 +127,8 @@ def _member(des, level: float) -> tuple[np.ndarray, np.ndarray]:
 
 def _run(polytope: str, k_Rc: float, x0, z_ref: float, T: float):
     ctl = QMMController(ControllerSettings(mode="augmented", reference="raw", polytope=polytope))
-    plant = scv_plant.PlantSimulator(scv_plant.VehicleParams(k_Rc=k_Rc), x0=tuple(x0), dt=0.0005)
-    n = int(round(T / TS))
-    X, U, lev, st, con = np.zeros((n, 4)), np.zeros((n, 2)), np.zeros(n), np.zeros(n, int), []
-    for k in range(n):
-        X[k] = plant.x
-        r = ctl.step(k * TS, X[k], z_ref)
-        U[k], lev[k], st[k] = r.u, r.aug_level, r.status
-        plant.step(u=(float(r.u[0]), float(r.u[1])), h=TS)
-        con.append(int(plant.outputs().contact))
-    return ctl, X, U, lev, st, np.array(con)
+    run = closed_loop(ctl, make_plant(k_Rc, x0), z_ref, T)
+    return ctl, run.x, run.u, run.aug_level, run.status, run.contact
 
 
 CASES = [(k, x0, z) for x0, z in (((0, 0, 0, 0), 1.0), ((0, 1.0, 0, 0), 0.0))
@@ -338,12 +332,7 @@ def test_state_round_trip_replays_bit_exactly():
 
 
 def _tool():
-    import importlib.util
-    path = Path(__file__).resolve().parents[3] / "fmu_controller" / "tools" / "design_augmented.py"
-    spec = importlib.util.spec_from_file_location("design_augmented_tool", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_tool("fmu_controller/tools/design_augmented.py")
 
 
 def _doc_region_tables() -> dict[str, list[tuple[float, float, float]]]:
@@ -401,15 +390,8 @@ def test_design_of_one_set_passes_the_independent_check():
 
 def _loop(mode: str, x0, z_ref: float, T: float, k_Rc: float = 1.0):
     ctl = QMMController(ControllerSettings(mode=mode))          # default quintic reference
-    plant = scv_plant.PlantSimulator(scv_plant.VehicleParams(k_Rc=k_Rc), x0=tuple(x0), dt=0.0005)
-    X, res = [], []
-    for k in range(int(round(T / TS))):
-        X.append(np.array(plant.x))
-        res.append(ctl.step(k * TS, X[-1], z_ref))
-        plant.step(u=(float(res[-1].u[0]), float(res[-1].u[1])), h=TS)
-        if abs(plant.x[0]) > 5.0:
-            break
-    return ctl, np.array(X), res
+    run = closed_loop(ctl, make_plant(k_Rc, x0), z_ref, T, z_limit=5.0)
+    return ctl, run.x, run.results
 
 
 def test_realtime_augmented_is_the_realtime_step_backed_by_the_sets():

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from qmm_harness import TS, make_plant
+from support import load_tool
 from scv_qmm import ControllerSettings, QMMController, SettingsError, Status
 from scv_qmm import realtime as rt_mod
 from scv_qmm.certificate import Certificate, certify, normalised_min_eig
@@ -464,13 +465,7 @@ def test_table_for_other_settings_is_replaced_with_a_warning():
 
 
 def _table_tool():
-    import importlib.util
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[3] / "fmu_controller" / "tools" / "make_realtime_table.py"
-    spec = importlib.util.spec_from_file_location("make_realtime_table", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_tool("fmu_controller/tools/make_realtime_table.py")
 
 
 @pytest.mark.slow
