@@ -104,14 +104,15 @@ def _stats(a: list[float]) -> dict:
             "max_ms": float(v.max())}
 
 
-def _realtime_loop(T: float, k_Rc: float) -> tuple[list[float], list[float], list[int], float]:
-    """Closed loop of the real-time mode.
+def _realtime_loop(T: float, k_Rc: float, mode: str = "realtime"
+                   ) -> tuple[list[float], list[float], list[int], float]:
+    """Closed loop of the real-time mode (or ``mode``, e.g. ``realtime_augmented``).
 
     Returns per-step wall times [s] (``StepResult.solve_time``), per-step CPU times of the
     calling thread [s] (not inflated by other processes preempting it), statuses, build time.
     """
     t0 = time.perf_counter()
-    ctl = QMMController(ControllerSettings(mode="realtime"))
+    ctl = QMMController(ControllerSettings(mode=mode))
     build = time.perf_counter() - t0
     plant = _plant(k_Rc)
     times, cpu, statuses = [], [], []
@@ -243,7 +244,8 @@ def _print_results(res: dict, args) -> None:
             ("exact_step_all_samples", "exact mode, step (all samples)"),
             ("realtime_step_first_T", f"realtime mode, step (first {args.T:g} s)"),
             ("realtime_step_all_samples", f"realtime mode, step ({args.T_rt:g} s)"),
-            ("realtime_step_cpu_all_samples", f"  same, thread CPU time ({args.T_rt:g} s)"))
+            ("realtime_step_cpu_all_samples", f"  same, thread CPU time ({args.T_rt:g} s)"),
+            ("realtime_augmented_step_all_samples", f"realtime_augmented, step ({args.T_rt:g} s)"))
     ms = BUDGET * 1e3
     for key, label in rows:
         st = res[key]
@@ -294,6 +296,8 @@ def main(argv: list[str] | None = None) -> int:
                 "realtime_step_first_T": _stats(rt_times[:n_win]),
                 "realtime_step_all_samples": _stats(rt_times),
                 "realtime_step_cpu_all_samples": _stats(rt_cpu)})
+    ra_times = _realtime_loop(args.T_rt, args.k_rc, "realtime_augmented")[0]
+    res["realtime_augmented_step_all_samples"] = _stats(ra_times)
     _print_results(res, args)
     if not args.no_orchestrate:
         res["orchestrate_paper_nominal_realtime"] = _orchestrate(args.fmu_dir, args.repeat)

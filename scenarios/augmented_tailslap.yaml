@@ -1,6 +1,6 @@
 # Tail-slap start: the vehicle starts at the depth reference (z_ref = 0) with a vertical
 # velocity w0 = 1 m/s (pre-history held at it, i.e. it has been moving down for a while), the
-# disturbance that the LK mode cannot certify (its certified w0 radius is about 0.34 m/s).
+# disturbance that the LK mode cannot certify (its certified w0 radius at rest is 0.41 m/s).
 # The augmented-state mode (docs/augmented.md) certifies it from the first sample: expected
 # status 0 at every sample, recovery to z = 0 without planing contact, |delta| < 20 deg.
 # Nominal cavity (k_Rc = 1.0), the paper's box polytope.
