@@ -20,12 +20,19 @@ import time
 ORPHANED = 137
 
 
+def _orphaned(parent: int, temp: str | None) -> bool:
+    """True (after removing ``temp``) when the process that started this one is gone."""
+    if os.getppid() == parent:
+        return False
+    if temp:
+        shutil.rmtree(temp, ignore_errors=True)
+    return True
+
+
 def _watch(parent: int, temp: str | None, period_s: float = 0.5) -> None:
     while True:
         time.sleep(period_s)
-        if os.getppid() != parent:
-            if temp:
-                shutil.rmtree(temp, ignore_errors=True)
+        if _orphaned(parent, temp):
             os._exit(ORPHANED)
 
 
@@ -41,9 +48,7 @@ def main(argv: list[str]) -> int:
     temp = None
     if rest[:1] == ["--temp"]:
         temp, rest = rest[1], rest[2:]
-    if os.getppid() != parent:
-        if temp:
-            shutil.rmtree(temp, ignore_errors=True)
+    if _orphaned(parent, temp):
         return ORPHANED
     threading.Thread(target=_watch, args=(parent, temp), daemon=True,
                      name="parent-watchdog").start()

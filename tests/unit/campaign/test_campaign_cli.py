@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from orchestrator.campaign.cli import EXIT_INPUT, EXIT_OK, build_parser
@@ -54,8 +56,17 @@ def test_an_occupied_output_folder_is_refused_before_any_run(write_campaign, tmp
     assert (out / "result.csv").read_text() == "precious"
 
 
-def test_the_parser_documents_the_options():
-    text = build_parser().format_help()
-    for option in ("--out", "--workers", "--executor", "--scheduler", "--resume", "--quiet",
-                   "--limit", "--retry-failed", "--check", "--fmu-dir", "--no-plots"):
-        assert option in text
+def test_the_parser_takes_every_documented_option():
+    """Each option of docs/campaigns.md parses to the value the runner gets."""
+    args = build_parser().parse_args(
+        ["c.yaml", "--out", "o", "--workers", "3", "--executor", "dask", "--scheduler",
+         "tcp://h:1", "--resume", "--retry-failed", "--limit", "4", "--fmu-dir", "f",
+         "--no-plots", "--check", "--quiet", "--log-level", "debug"])
+    assert (str(args.campaign), str(args.out), args.workers, args.executor, args.scheduler,
+            args.resume, args.retry_failed, args.limit, str(args.fmu_dir), args.no_plots,
+            args.check, args.quiet, args.log_level) == (
+        "c.yaml", "o", 3, "dask", "tcp://h:1", True, True, 4, "f", True, True, True, "debug")
+    docs = (Path(__file__).resolve().parents[3] / "docs" / "campaigns.md").read_text()
+    for action in build_parser()._actions:
+        for opt in action.option_strings:
+            assert opt in ("-h", "--help") or opt in docs, f"{opt} is not in docs/campaigns.md"
