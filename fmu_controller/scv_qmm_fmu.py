@@ -6,9 +6,10 @@ Built by ``build_fmus.py``, which vendors the hardened FMI layer as ``scv_qmm_fm
 Sampling semantics
 ------------------
 ``doStep(t_k, h)`` reads the inputs (measured state, z_ref) as set for t_k, computes the sample
-and publishes the command, which the master holds over [t_k, t_k + h). Run it before the plant in
-a Gauss-Seidel master (controller, then plant) so the command computed from y(t_k) acts over
-[t_k, t_k + h). The communication step must equal the sample time ``Ts``; any other step is
+and publishes the command. A Gauss-Seidel master (either order) applies it in the sample of its
+measurement (command latency 0), a Jacobi master one sample later (latency 1); with
+``command_latency = 'auto'`` (default) the controller detects which and runs the design
+certified for it (docs/latency.md). The communication step must equal the sample time ``Ts``; any other step is
 refused (fmi2Discard with a logged reason). After initialisation, before the first sample, the
 outputs hold the trim command with status ``NOT_STARTED``.
 
@@ -28,6 +29,7 @@ from scv_qmm_fmi.hardened import HardenedSlave as Fmi2Slave
 from scv_qmm_fmi.hardened import VarSpec
 
 import scv_qmm
+from scv_qmm.latency_controller import make_controller
 
 _S = scv_qmm.ControllerSettings()
 _MODES = scv_qmm.settings.MODES
@@ -86,16 +88,23 @@ VARIABLES = (
          ("measured", "input")),
     _str("fallback", _S.fallback, "law when a sample is not certified: last_gain (saturated F x) or trim",
          ("last_gain", "trim")),
-    _str("mode", _S.mode, "online mode: 'realtime' (default: certified precomputed shapes, "
-         "closed form), 'exact' (LMIs solved every sample), 'augmented' (offline nested "
-         "augmented-state sets), 'realtime_augmented' / 'exact_augmented' (the online step "
-         "backed by those sets; certified far from the reference)", _MODES),
+    _str("mode", _S.mode, "online mode: 'realtime_augmented' (default: certified precomputed "
+         "shapes backed by the augmented-state sets; latency 0 and 1), 'realtime' (the "
+         "shapes alone), 'exact' (LMIs solved every sample), 'augmented' (offline nested "
+         "augmented-state sets), 'exact_augmented' (exact backed by the sets); "
+         "realtime and exact certify latency 0 only", _MODES),
+    _str("command_latency", _S.command_latency, "samples between the measurement and the "
+         "command taking effect: 'auto' (detected; the design certified for it runs), '0' "
+         "(Gauss-Seidel masters) or '1' (Jacobi masters, targets that latch at the next tick)",
+         ("auto", "0", "1")),
     VarSpec("initial_gain", "Boolean", "parameter", "fixed", _S.initial_gain, None,
             "certify a fallback gain at initialisation so 'last_gain' has one from k = 0"),
     VarSpec("governor_iters", "Integer", "parameter", "fixed", _S.governor_iters, None,
             "bisection steps of the reference governor"),
     _par("k_Rc", _S.k_Rc, "1", "cavity-radius scale assumed by the design model", 0.0),
-    _par("Tm", _S.Tm, "s", "manoeuvre time of the quintic reference", 0.0),
+    _par("Tm", _S.Tm, "s", "shortest manoeuvre time of the quintic reference", 0.0),
+    _par("ff_fraction", _S.ff_fraction, "1", "largest share of the input margin the quintic "
+         "feed-forward may take (larger steps get longer manoeuvres)", 0.0),
     _par("rate", _S.rate, "m/s", "rate limit of the rate-limited reference", 0.0),
     _par("V", _S.V, "m/s", "design-model forward speed", 0.0),
     _par("L", _S.L, "m", "design-model vehicle length", 0.0),
@@ -109,7 +118,8 @@ VARIABLES = (
 )
 
 _SETTING_NAMES = ("Ts", "u_max", "polytope", "reference", "scheduling", "fallback", "mode",
-                  "initial_gain", "governor_iters", "k_Rc", "Tm", "rate",
+                  "command_latency", "initial_gain", "governor_iters", "k_Rc", "Tm",
+                  "ff_fraction", "rate",
                   "V", "L", "R", "Rn", "m", "n", "sigma", "Cx0", "g")
 
 
@@ -141,7 +151,7 @@ class QMMController(Fmi2Slave):
             settings = self._settings()
             with warnings.catch_warnings(record=True) as caught:  # e.g. a table for other settings
                 warnings.simplefilter("always")
-                self._ctl = scv_qmm.QMMController(settings)
+                self._ctl = make_controller(settings)
         except (ValueError, OSError) as exc:  # SettingsError (a ValueError), shipped tables
             return [str(exc)]
         for w in caught:                     # to the FMU logger (and the importer's log file)
@@ -168,9 +178,11 @@ class QMMController(Fmi2Slave):
         self.z_ref_applied, self.governed = float(r.z_ref_applied), bool(r.governed)
         self.pi1, self.pi3 = float(r.pi[0]), float(r.pi[1])
         self.aug_level = float(r.aug_level)
+        for msg in self._ctl.pop_notices():
+            self.report(f"t={t:.3f}: warning: {msg}", Fmi2Status.warning)
         if r.status != 0:
             self.report(f"t={t:.3f}: status {int(r.status)} ({scv_qmm.Status(r.status).name}): "
-                        f"fallback command applied")
+                        f"{r.detail}")
         return None
 
     def core_state(self) -> bytes:
@@ -178,5 +190,5 @@ class QMMController(Fmi2Slave):
 
     def restore_core_state(self, data: bytes) -> None:
         if self._ctl is None:
-            self._ctl = scv_qmm.QMMController(self._settings())
+            self._ctl = make_controller(self._settings())
         self._ctl.set_state(data)

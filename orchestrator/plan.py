@@ -41,8 +41,10 @@ def convert_value(var_type: VarType, value: Any) -> Value:
         return value
     if var_type == "String" and isinstance(value, str):
         return value
+    if var_type == "String" and isinstance(value, int) and not isinstance(value, bool):
+        return str(value)              # `command_latency: 1` in YAML is the text "1"
     expected = {"Real": "a number", "Integer": "an integer", "Boolean": "true or false",
-                "String": "a string"}[var_type]
+                "String": "a string (or an integer, written as its digits)"}[var_type]
     raise ValueError(f"is a {var_type} variable and expects {expected}, got {value!r}")
 
 

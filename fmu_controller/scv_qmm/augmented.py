@@ -68,14 +68,25 @@ __all__ = ["FORMAT", "VERSION", "DATA_DIR", "augment", "AugmentedDesign", "load_
 FORMAT = "scv_qmm.augmented"
 VERSION = 1
 DATA_DIR = Path(__file__).resolve().with_name("data")
+LATENCY1_DECAYS = (10.0, 5.0, 2.0, 1.0, 0.7, 0.5, 0.35, 0.25, 0.18, 0.13, 0.1)
+"""Decay time constants of the shipped latency-1 sets [s], outermost first."""
+LATENCY1_SHAPE = (1.0, 0.5)
+"""Joint direction of the latency-1 sets: depth r / 1 m and w r / 0.5 m/s (the velocity
+direction is the harder one at one sample of latency, command-latency.md)."""
 MODEL_FIELDS = ("V", "L", "R", "Rn", "m", "n", "sigma", "Cx0", "cavitator_in_A")
 """Settings that determine the vertex models (``k_Rc`` and ``g`` do not: the vertices are fixed
 ``pi`` values, gravity only moves the trim, which enters through the margin scale)."""
 
 
-def augment(Phi: np.ndarray, Gd: np.ndarray, G: np.ndarray, d: int
+def augment(Phi: np.ndarray, Gd: np.ndarray, G: np.ndarray, d: int, latency: int = 0
             ) -> tuple[np.ndarray, np.ndarray]:
     """Augmented-state model ``xi(k+1) = A_a xi(k) + B_a u(k)`` of one vertex.
+
+    ``latency = 0``: the command computed at ``t_k`` acts over ``[t_k, t_k+1)``,
+    ``xi = [x(k); ...; x(k-d)]`` (``4 (d+1)`` states). ``latency = 1``: it acts one sample
+    later (Jacobi masters, targets that latch at the next tick, command-latency.md),
+    ``x(k+1) = Phi x(k) + Gd x(k-d) + G u(k-1)`` and ``xi = [x(k); ...; x(k-d); u(k-1)]``
+    (``4 (d+1) + 2`` states, the last command the controller sent is part of the state).
 
     Parameters
     ----------
@@ -85,19 +96,27 @@ def augment(Phi: np.ndarray, Gd: np.ndarray, G: np.ndarray, d: int
         Discrete input matrix.
     d : int
         Delay in samples.
+    latency : {0, 1}
+        Command latency in samples.
 
     Returns
     -------
-    A_a : ndarray, shape (4 (d+1), 4 (d+1))
-    B_a : ndarray, shape (4 (d+1), 2)
+    A_a : ndarray, shape (n, n)
+    B_a : ndarray, shape (n, 2)
     """
-    n = 4 * (d + 1)
+    nx = 4 * (d + 1)
+    nu = G.shape[1]
+    n = nx + nu * latency
     A = np.zeros((n, n))
     A[:4, :4] = Phi
-    A[:4, 4 * d:] += Gd
-    A[4:, :n - 4] = np.eye(n - 4)
-    B = np.zeros((n, G.shape[1]))
-    B[:4] = G
+    A[:4, 4 * d:nx] += Gd
+    A[4:nx, :nx - 4] = np.eye(nx - 4)
+    B = np.zeros((n, nu))
+    if latency:
+        A[:4, nx:] = G
+        B[nx:] = np.eye(nu)
+    else:
+        B[:4] = G
     return A, B
 
 
@@ -142,22 +161,29 @@ class AugmentedDesign:
     meta: dict
 
     @property
+    def latency(self) -> int:
+        """Command latency in samples the sets are certified for (``meta["inputs"]``)."""
+        return int(self.meta.get("inputs", {}).get("latency", 0))
+
+    @property
     def d(self) -> int:
         """Delay in samples."""
-        return self.Q.shape[1] // 4 - 1
+        return (self.Q.shape[1] - 2 * self.latency) // 4 - 1
 
     def vertex_models(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """Augmented ``(A_a, B_a)`` of every stored vertex."""
-        return [augment(self.Phi[i], self.Gd[i], self.G[i], self.d)
+        return [augment(self.Phi[i], self.Gd[i], self.G[i], self.d, self.latency)
                 for i in range(len(self.vertices))]
 
 
 _ARRAYS = ("Q", "P", "Y", "F", "X", "rho", "tau_c", "margins", "vertices", "Phi", "Gd", "G")
 
 
-def design_path(polytope: str, folder: Path | None = None) -> Path:
-    """Shipped design file of a vertex set: ``data/augmented_<polytope>.npz``."""
-    return (DATA_DIR if folder is None else Path(folder)) / f"augmented_{polytope}.npz"
+def design_path(polytope: str, folder: Path | None = None, latency: int = 0) -> Path:
+    """Shipped design file of a vertex set: ``data/augmented_<polytope>.npz`` (latency 0) or
+    ``data/augmented_<polytope>_lat1.npz`` (one sample of command latency)."""
+    tag = f"_lat{latency}" if latency else ""
+    return (DATA_DIR if folder is None else Path(folder)) / f"augmented_{polytope}{tag}.npz"
 
 
 def save_design(des: AugmentedDesign, path: Path) -> None:
@@ -207,7 +233,10 @@ def load_design(path: Path) -> AugmentedDesign:
     shapes = {"Q": (N, n, n), "P": (N, n, n), "Y": (N, 2, n), "F": (N, 2, n), "X": (N, 2, 2),
               "rho": (N,), "tau_c": (N,), "margins": (2,)}
     bad = [k for k, s in shapes.items() if arr[k].shape != s]
-    if N < 1 or n % 4 or n < 8 or bad or not all(np.all(np.isfinite(a)) for a in arr.values()):
+    inputs = meta.get("inputs")
+    nx = n - 2 * int(inputs.get("latency", 0)) if isinstance(inputs, dict) else n
+    if N < 1 or nx % 4 or nx < 8 or bad or \
+            not all(np.all(np.isfinite(a)) for a in arr.values()):
         raise ValueError(f"{path}: inconsistent or non-finite arrays {bad or ''}")
     return AugmentedDesign(**arr, meta=meta)
 

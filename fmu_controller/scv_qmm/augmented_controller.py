@@ -44,10 +44,12 @@ from .status import Status, StepResult
 __all__ = ["AugmentedController", "ExactAugmentedController", "load_for"]
 
 DESIGN_COMMAND = ".venv/bin/python fmu_controller/tools/design_augmented.py --polytope {}"
+LATENCY1_COMMAND = DESIGN_COMMAND + " --latency 1"
 
 
-def load_for(s: ControllerSettings, poly: Polytope) -> AugmentedDesign:
-    """The shipped design of ``s.polytope``, checked against the settings and its certificate.
+def load_for(s: ControllerSettings, poly: Polytope, latency: int = 0) -> AugmentedDesign:
+    """The shipped design of ``s.polytope`` for a command latency [samples], checked against the
+    settings and its certificate.
 
     Raises
     ------
@@ -55,7 +57,9 @@ def load_for(s: ControllerSettings, poly: Polytope) -> AugmentedDesign:
         Missing or unusable file, design inputs that do not match the settings, or a stored set
         that fails its eigenvalue check; the message names the fields and the fix.
     """
-    path, fix = design_path(s.polytope), DESIGN_COMMAND.format(s.polytope)
+    path = design_path(s.polytope, latency=latency)
+    fix = DESIGN_COMMAND.format(s.polytope) if latency == 0 else \
+        LATENCY1_COMMAND.format(s.polytope)
     try:
         des = load_design(path)
     except FileNotFoundError:
@@ -69,6 +73,8 @@ def load_for(s: ControllerSettings, poly: Polytope) -> AugmentedDesign:
            for k in ("polytope", "Ts") + MODEL_FIELDS if inp.get(k) != getattr(s, k)]
     if des.d != s.delay:
         bad.append(f"delay (design {des.d}, settings {s.delay})")
+    if des.latency != latency:
+        bad.append(f"command latency (design {des.latency}, wanted {latency})")
     if not bad:
         for i, v in enumerate(poly.models):
             if not all(np.allclose(a, b, rtol=1e-9, atol=1e-12) for a, b in

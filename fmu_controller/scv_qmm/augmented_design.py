@@ -51,6 +51,8 @@ DEFAULT_DECAYS = (5.0, 2.0, 1.0, 0.7, 0.5, 0.35, 0.25, 0.18, 0.13, 0.1, 0.08)
 """Decay time constants of the shipped sets [s], outermost first."""
 REFINE = 2
 """Stage-1 refinements per set (re-solves in the stage-1 solution's own coordinates)."""
+U_SCALING = 10.0
+"""Stage-1 scaling of the ``u(k-1)`` entries of the latency-1 state [1/rad]."""
 CLARABEL = {"chordal_decomposition_enable": False, "max_iter": 200}
 """Clarabel options (measured: 5-8 s per solve instead of 8-11 s with chordal decomposition)."""
 
@@ -73,6 +75,9 @@ class DesignInputs:
         Relative back-off of ``tau`` in stage 2 [-].
     refine : int
         Stage-1 refinements in the coordinates of the previous stage-1 result [-].
+    latency : int
+        Command latency the sets are certified for [samples]: 0 (the command acts in the
+        sample of its measurement) or 1 (one sample later; the state carries ``u(k-1)``).
     """
 
     settings: ControllerSettings = field(default_factory=ControllerSettings)
@@ -81,6 +86,7 @@ class DesignInputs:
     scaling: tuple = (100.0, 10.0, 1000.0, 100.0)
     backoff: float = 0.02
     refine: int = REFINE
+    latency: int = 0
 
     def to_json(self) -> dict:
         """JSON-able record: the design-relevant settings plus the design options."""
@@ -105,6 +111,8 @@ class DesignInputs:
             out.append(f"refine: must be an integer in 0..10, got {self.refine!r}")
         if not 0 < self.backoff < 0.5:
             out.append(f"backoff: must be in (0, 0.5), got {self.backoff!r}")
+        if self.latency not in (0, 1):
+            out.append(f"latency: must be 0 or 1 samples, got {self.latency!r}")
         return out
 
 
@@ -193,7 +201,10 @@ def solve_set(models, margins, rho, dirs, Q_prev, scaling, backoff, refine: int 
     identity while ``tau`` improves by more than 0.1 % (Clarabel often stops "inaccurate" well
     above the optimum in the fixed scaling: measured 0.245 -> 0.16 for the hull at 5 s).
     """
-    frames = [np.diag(1.0 / np.tile(np.asarray(scaling, dtype=float), len(dirs[0]) // 4))]
+    n = len(dirs[0])
+    D = np.tile(np.asarray(scaling, dtype=float), n // 4)
+    D = np.concatenate([D, np.full(n - D.size, U_SCALING)])   # latency 1: the u(k-1) entries
+    frames = [np.diag(1.0 / D)]
     if Q_prev is not None:      # nested set: the previous set's identity coordinates first
         frames.insert(0, np.linalg.cholesky(Q_prev))
     dt1 = 0.0
@@ -230,9 +241,12 @@ def solve_set(models, margins, rho, dirs, Q_prev, scaling, backoff, refine: int 
     return None
 
 
-def _directions(shape: tuple, d: int) -> tuple[np.ndarray, np.ndarray]:
-    vz = np.tile([1.0, 0.0, 0.0, 0.0], d + 1) / shape[0]
-    vw = np.tile([0.0, 1.0, 0.0, 0.0], d + 1) / shape[1]
+def _directions(shape: tuple, d: int, latency: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Depth offset at rest and vertical velocity (constant pre-history, last command at the
+    trim: zero deviation) in the augmented state."""
+    pad = np.zeros(2 * latency)
+    vz = np.concatenate([np.tile([1.0, 0.0, 0.0, 0.0], d + 1), pad]) / shape[0]
+    vw = np.concatenate([np.tile([0.0, 1.0, 0.0, 0.0], d + 1), pad]) / shape[1]
     return vz, vw
 
 
@@ -250,10 +264,11 @@ def design(inp: DesignInputs, log: Callable[[str], None] = print) -> AugmentedDe
     s = inp.settings
     model, poly = _vertices(s)
     d = s.delay
-    models = [augment(v.Phi, v.Gd, v.G, d) for v in poly.models]
+    lat = inp.latency
+    models = [augment(v.Phi, v.Gd, v.G, d, lat) for v in poly.models]
     margins = s.u_max_vec - np.abs(model.u_trim)
-    vz, vw = _directions((1.0, 1.0), d)
-    dirs = list(_directions(inp.shape, d))
+    vz, vw = _directions((1.0, 1.0), d, lat)
+    dirs = list(_directions(inp.shape, d, lat))
     sets, report, Q_prev, t0 = [], [], None, time.perf_counter()
     for tc in inp.decays:
         rho = math.exp(-s.Ts / tc)
@@ -300,7 +315,8 @@ def _interp_check(sets: list[dict], models, margins) -> float:
 
 def max_radius(settings: ControllerSettings, tau_c: float, direction: str,
                scaling=(100.0, 10.0, 1000.0, 100.0), backoff: float = 0.02,
-               refine: int = REFINE, log: Callable[[str], None] = print) -> float:
+               refine: int = REFINE, log: Callable[[str], None] = print,
+               latency: int = 0) -> float:
     """Largest certified radius along one direction at one decay (no nesting), for the table.
 
     ``direction="z"``: depth offset at rest [m]; ``"w"``: vertical velocity with zero depth
@@ -308,9 +324,9 @@ def max_radius(settings: ControllerSettings, tau_c: float, direction: str,
     """
     model, poly = _vertices(settings)
     d = settings.delay
-    models = [augment(v.Phi, v.Gd, v.G, d) for v in poly.models]
+    models = [augment(v.Phi, v.Gd, v.G, d, latency) for v in poly.models]
     margins = settings.u_max_vec - np.abs(model.u_trim)
-    v = _directions((1.0, 1.0), d)[0 if direction == "z" else 1]
+    v = _directions((1.0, 1.0), d, latency)[0 if direction == "z" else 1]
     r = solve_set(models, margins, math.exp(-settings.Ts / tau_c), [v], None, scaling, backoff,
                   refine=refine, log=log)
     return float("nan") if r is None else float(1.0 / math.sqrt(v @ np.linalg.inv(r["Q"]) @ v))

@@ -103,7 +103,7 @@ class QMMController:
         strategy = STRATEGIES[s.mode]
         self.strategy = None if strategy is None else strategy.from_settings(s, self.vertices)
         if s.reference == "quintic":
-            self.planner = QuinticPlanner(self.model, self.u_max, s.Tm)
+            self.planner = QuinticPlanner(self.model, self.u_max, s.Tm, s.ff_fraction)
         elif s.reference == "rate_limit":
             self.planner = RateLimitPlanner(self.model, self.u_max, s.rate, s.Ts)
         else:
@@ -213,7 +213,7 @@ class QMMController:
     def _planner_args(self) -> tuple:
         s = self.settings
         if isinstance(self.planner, QuinticPlanner):
-            return (self.model, self.u_max, s.Tm)
+            return (self.model, self.u_max, s.Tm, s.ff_fraction)
         if isinstance(self.planner, RateLimitPlanner):
             return (self.model, self.u_max, s.rate, s.Ts)
         return (self.model, self.u_max)

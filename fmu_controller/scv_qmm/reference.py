@@ -67,6 +67,10 @@ class ConstantPlanner:
         """Reference at ``t`` [s] for the target depth [m] (measured depth unused)."""
         return self.point(z_target)
 
+    def feed_forward_at(self, t: float) -> np.ndarray:
+        """Feed-forward of the current plan at a later time ``t`` [s] (the trim here)."""
+        return self.model.u_trim.copy()
+
     def get_state(self) -> dict:
         return {}
 
@@ -105,13 +109,25 @@ class QuinticPlanner:
     u_max : ndarray, shape (2,)
         Absolute deflection bounds [rad].
     Tm : float
-        Transition duration [s].
+        Shortest transition duration [s].
+    ff_fraction : float, optional
+        Largest share of the input margin ``u_max - |u_trim|`` (per channel) that the
+        feed-forward deviation from the trim may take; a transition whose feed-forward would
+        exceed it is lengthened until it does not (the rest is left to the feedback). ``inf``
+        keeps every transition at ``Tm``.
+
+    Attributes
+    ----------
+    Tm : float
+        Duration of the current transition [s] (``>= Tm_min``).
     """
 
     shape_history = True  # delayed deviations use the stored reference history
 
-    def __init__(self, model: DesignModel, u_max: np.ndarray, Tm: float) -> None:
+    def __init__(self, model: DesignModel, u_max: np.ndarray, Tm: float,
+                 ff_fraction: float = float("inf")) -> None:
         self.model, self.u_max, self.Tm = model, u_max, Tm
+        self.Tm_min, self.ff_fraction = Tm, ff_fraction
         self.t0 = 0.0
         self.coef: np.ndarray | None = None  # z(t0 + s) = sum coef[j] s^j, s in [0, Tm]
         self.target: float | None = None
@@ -139,6 +155,18 @@ class QuinticPlanner:
         return out
 
     def _plan(self, t: float, z0: float, v0: float, a0: float, z1: float) -> None:
+        """Plan from ``(z0, v0, a0)`` to rest at ``z1``, lengthened for its feed-forward."""
+        self.Tm = self.Tm_min
+        self._plan_once(t, z0, v0, a0, z1)
+        margin = np.maximum(self.u_max - np.abs(self.model.u_trim), 1e-12)
+        for _ in range(40):                     # the feed-forward falls as Tm^-2 .. Tm^-3
+            ratio = float(np.max(self._ff_peak / (self.ff_fraction * margin)))
+            if not ratio > 1.0:
+                break
+            self.Tm *= max(ratio ** (1.0 / 3.0), 1.01)
+            self._plan_once(t, z0, v0, a0, z1)
+
+    def _plan_once(self, t: float, z0: float, v0: float, a0: float, z1: float) -> None:
         T = self.Tm
         Ms = np.array([[T**3, T**4, T**5], [3 * T**2, 4 * T**3, 5 * T**4],
                        [6 * T, 12 * T**2, 20 * T**3]])
@@ -157,6 +185,8 @@ class QuinticPlanner:
             der = np.array([P.polyval(s, c), P.polyval(s, self._d1), P.polyval(s, self._d2),
                             P.polyval(s, self._d3)])
             u_ff = np.abs(self._ref(der)[1])                        # (2, N)
+            self._ff_peak = np.max(np.abs(self._ref(der)[1] - self.model.u_trim[:, None]),
+                                   axis=1)
             # suffix maxima: _peak[:, j] = max |u_ff| over grid points j..N-1
             self._peak = np.maximum.accumulate(u_ff[:, ::-1], axis=1)[:, ::-1].copy()
 
@@ -186,6 +216,13 @@ class QuinticPlanner:
             self._held = point
         return point
 
+    def feed_forward_at(self, t: float) -> np.ndarray:
+        """Feed-forward of the current plan at ``t`` [s] without re-planning (the command
+        sent at ``t_k`` under one sample of latency acts at ``t_k + Ts``)."""
+        if self.coef is None:
+            return self.model.u_trim.copy()
+        return self._ref(self._derivs(float(t)))[1]
+
     def _tail(self, t: float) -> np.ndarray:
         """Margin ``u_max - max |u_ff|`` over the rest of the plan (trim afterwards).
 
@@ -201,10 +238,14 @@ class QuinticPlanner:
         return np.maximum(self.u_max - peak, 0.0)
 
     def get_state(self) -> dict:
-        return {"t0": self.t0, "target": self.target,
+        return {"t0": self.t0, "target": self.target, "Tm": self.Tm,
                 "coef": None if self.coef is None else [float(c) for c in self.coef]}
 
     def set_state(self, st: dict) -> None:
+        Tm = float(st["Tm"])
+        if not Tm >= self.Tm_min or not math.isfinite(Tm):
+            raise ValueError(f"quintic planner state: 'Tm' must be finite and >= {self.Tm_min}")
+        self.Tm = Tm
         self.t0 = float(st["t0"])
         self.target = None if st["target"] is None else float(st["target"])
         coef = None if st["coef"] is None else np.array(st["coef"], dtype=float)

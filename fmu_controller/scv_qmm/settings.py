@@ -26,6 +26,7 @@ _CHOICES = {
     "scheduling": ("measured", "input"),
     "mode": ("exact", "realtime", "augmented", "exact_augmented", "realtime_augmented"),
     "delay_weight": ("subspace", "bounded"),
+    "command_latency": ("auto", "0", "1"),
 }
 
 
@@ -57,15 +58,20 @@ class ControllerSettings:
     reference: str = "quintic"
     """Reference shaping: ``"quintic"`` (default), ``"rate_limit"``, ``"governor"``, ``"raw"``."""
     Tm: float = 1.0
-    """Duration of the quintic depth transition [s]."""
+    """Shortest duration of the quintic depth transition [s]."""
+    ff_fraction: float = 0.25
+    """Largest share of the input margin ``u_max - |u_trim|`` the quintic feed-forward may
+    take: a larger step gets a longer transition (1 m: 1 s, 2 m: 1.36 s, 5 m: 2.13 s), leaving
+    the rest of the margin to the feedback [-]."""
     rate: float = 0.1
     """Depth-reference rate limit of ``reference="rate_limit"`` [m/s]."""
     governor_iters: int = 8
     """Bisection steps of ``reference="governor"`` after the full reference failed [-]."""
     scheduling: str = "measured"
     """``"measured"``: pi from the measured state history; ``"input"``: pi passed to step()."""
-    mode: str = "realtime"
-    """Online mode: ``"realtime"`` (default) takes the best certified precomputed
+    mode: str = "realtime_augmented"
+    """Online mode (the latency-0 law; see ``command_latency`` for latency 1):
+    ``"realtime_augmented"`` (default) and ``"realtime"`` take the best certified precomputed
     ``(Q, W, Y, X)`` shape of the shipped table with a closed-form gamma and first move, every
     command certified against (17)-(20) of its sample (docs/realtime.md, ~0.2 ms per sample);
     ``"exact"`` solves (17)-(20) every sample (cvxpy + Clarabel, ~30 ms per sample).
@@ -75,6 +81,13 @@ class ControllerSettings:
     online command is applied only when it contracts the current set, else the set's law; when
     the online step is not certified, the set's law replaces the fallback). Certified far from
     the reference (e.g. a 1 m step from w0 = 1 m/s, where the plain LK fallback diverges)."""
+    command_latency: str = "auto"
+    """Samples between the measurement and the command taking effect (command-latency.md):
+    ``"0"`` the command computed at ``t_k`` acts over ``[t_k, t_k + Ts)`` (Gauss-Seidel
+    masters, the paper's assumption); ``"1"`` it acts one sample later (Jacobi masters,
+    targets that latch their output at the next tick); ``"auto"`` (default) detects it from
+    the measurements (the controller knows the commands it sent) and runs the design
+    certified for it (docs/latency.md)."""
     fallback: str = "last_gain"
     """Fallback when a sample is not certified: ``"last_gain"`` (saturated F x) or ``"trim"``."""
     initial_gain: bool = True
@@ -138,6 +151,11 @@ class ControllerSettings:
         return _as_matrix(self.r, 2)
 
     @property
+    def latency_fixed(self) -> int | None:
+        """``command_latency`` as samples (0 or 1), or None for ``"auto"``."""
+        return None if self.command_latency == "auto" else int(self.command_latency)
+
+    @property
     def delay(self) -> int:
         """Delay in samples ``d = round(tau / Ts)`` with ``tau = L / V``."""
         return max(1, int(round((self.L / self.V) / self.Ts)))
@@ -148,6 +166,8 @@ class ControllerSettings:
         out: list[str] = []
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name == "command_latency" and not isinstance(v, bool) and v in (0, 1):
+                continue                          # 0 / 1 as integers are fine too
             if f.name in _CHOICES:
                 if v not in _CHOICES[f.name]:
                     out.append(f"{f.name}: unknown option {v!r}; choose one of "

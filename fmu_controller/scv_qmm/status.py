@@ -38,6 +38,16 @@ class Status(IntEnum):
     ``NOT_STARTED`` (5)
         No sample computed yet (the FMU's outputs between initialisation and the first
         doStep). Command: the trim, saturated.
+    ``LATENCY_MISMATCH`` (6)
+        The measurements contradict the command latency the applied design is certified for
+        (a fixed ``command_latency`` that the loop does not have, a latency between 0 and 1
+        sample, or a mode that certifies latency 0 only running in a one-sample loop).
+        Command: the configured design's, uncertified for this loop; a warning names the
+        latencies once per change (docs/latency.md).
+    ``LATENCY_UNKNOWN`` (7)
+        ``command_latency="auto"`` before the first sample that tells the latencies apart:
+        the latency-0 design's command, moved at most ``PROBE_MAX`` from the last command
+        sent (a bounded open-loop move, certified for neither latency).
     """
 
     CERTIFIED = 0
@@ -46,6 +56,8 @@ class Status(IntEnum):
     BAD_INPUT = 3
     NO_GAIN = 4
     NOT_STARTED = 5
+    LATENCY_MISMATCH = 6
+    LATENCY_UNKNOWN = 7
 
 
 @dataclass(frozen=True)

@@ -161,15 +161,18 @@ def test_constant_and_string_and_integer_parameters():
          var("s", 1, "parameter", "String", start="a"),
          var("n", 2, "parameter", "Integer", start="1"), var("y", 3, "output")]
     mds = {"a": model("A", v)}
-    d = {"system": {"instances": {"a": {"fmu": "a.fmu", "parameters": {"c": 1.0, "s": 3,
+    d = {"system": {"instances": {"a": {"fmu": "a.fmu", "parameters": {"c": 1.0, "s": 3.5,
                                                                        "n": 1.5}}}},
          "run": {"stop_time": 1.0}}
     msgs = [p.message for p in problems(d, mds=mds)]
     assert msgs == ["a.c is a constant and cannot be set",
-                    "a.s is a String variable and expects a string, got 3",
+                    "a.s is a String variable and expects a string (or an integer, written as "
+                    "its digits), got 3.5",
                     "a.n is a Integer variable and expects an integer, got 1.5"]
     d["system"]["instances"]["a"]["parameters"] = {"s": "box", "n": 2}
     assert {a.ref.key: a.value for a in plan(d, mds=mds).master.init} == {"a.s": "box", "a.n": 2}
+    d["system"]["instances"]["a"]["parameters"] = {"s": 1}      # e.g. command_latency: 1
+    assert {a.ref.key: a.value for a in plan(d, mds=mds).master.init} == {"a.s": "1"}
 
 
 def test_initial_approx_values_are_set_before_initialisation_mode():

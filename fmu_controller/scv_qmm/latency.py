@@ -1,0 +1,184 @@
+"""Command latency: telling 0 from 1 sample of delay between measurement and command.
+
+A Gauss-Seidel master applies the command computed from the measurement at ``t_k`` over
+``[t_k, t_k + Ts)`` (latency 0, the paper's assumption); a Jacobi master and a target that
+latches its output at the next tick apply it over ``[t_k+1, t_k+2)`` (latency 1). The controller
+cannot see the master, but it knows the commands it sent, so the one-step predictions of its
+design model (shared/spec/command-latency.md)::
+
+    latency 0:  x(k) = Phi x(k-1) + Gd x(k-1-d) + G (u(k-1) - u_trim)
+    latency 1:  x(k) = Phi x(k-1) + Gd x(k-1-d) + G (u(k-2) - u_trim)
+
+differ by ``s = G (u(k-1) - u(k-2))``. With ``p1`` the latency-1 prediction and ``W`` the state
+scaling, :meth:`LatencyDetector.observe` estimates ``alpha = <W s, W (x(k) - p1)> / |W s|^2``
+(1 for latency 0, 0 for latency 1, in between for a latency inside the sample) and counts the
+sample as informative only when ``|W s|`` exceeds both an absolute floor and ``RATIO`` times
+the residual off the line ``p1 + alpha s`` (inside the cavity the design model is the plant's
+LTI model and that residual is roundoff; in planing contact it carries the model error).
+:class:`LatencyVotes` turns informative samples into a decision with hysteresis.
+
+References
+----------
+.. [1] shared/spec/command-latency.md (model with latency, measured certified radii).
+.. [2] Predictive control of supercavitating vehicles based on time-delay LPV model.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["LatencyDetector", "LatencyVotes", "Vote", "FLOOR", "RATIO", "SWITCH_AFTER"]
+
+FLOOR = 1e-6
+"""Smallest scaled separation ``|W s|`` of an informative sample [-] (``W`` = diag of the
+controller's ``scaling``: 1 deg of fin change separates by about 3.4)."""
+RATIO = 10.0
+"""An informative sample separates the hypotheses by at least this many residuals [-]."""
+SWITCH_AFTER = 3
+"""Consecutive informative samples against the current decision that change it [-]."""
+BAND = 0.25
+"""``alpha`` within this distance of 0 or 1 reads as that latency; between: neither [-]."""
+
+
+@dataclass(frozen=True)
+class Vote:
+    """One informative sample: ``alpha``, the nearer latency, and whether it lies between."""
+
+    alpha: float
+    latency: int
+    between: bool
+    separation: float
+    residual: float
+
+
+class LatencyDetector:
+    """One-step prediction test of the command latency (see module docstring).
+
+    Parameters
+    ----------
+    d : int
+        Delay of the design model [samples].
+    scaling : array_like, shape (4,)
+        State scaling ``W`` [1/m, s/m, 1/rad, s/rad].
+    u_trim : ndarray, shape (2,)
+        Trim of the design model [rad].
+    """
+
+    def __init__(self, d: int, scaling, u_trim: np.ndarray) -> None:
+        self.d = d
+        self.W = np.asarray(scaling, dtype=float)
+        self.u_trim = np.asarray(u_trim, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the history (measurements, commands, model)."""
+        self._x: deque = deque(maxlen=self.d + 1)   # x(k-1), x(k-2), ..., newest first
+        self._u: deque = deque(maxlen=2)            # u(k-1), u(k-2): commands sent
+        self._model: tuple | None = None            # (Phi, Gd, G) of the previous sample
+
+    def sent(self, u: np.ndarray) -> None:
+        """Record a command as sent (the initial output first, then one per sample)."""
+        self._u.appendleft(np.array(u, dtype=float))
+
+    def observe(self, x: np.ndarray, model: tuple) -> Vote | None:
+        """Test the measurement ``x(k)`` and remember it with this sample's ``model``.
+
+        Returns the vote of an informative sample, else None.
+        """
+        vote = None
+        if self._model is not None and len(self._u) == 2 and self._x:
+            Phi, Gd, G = self._model
+            xd = self._x[min(self.d, len(self._x) - 1)]   # constant pre-history
+            p1 = Phi @ self._x[0] + Gd @ xd + G @ (self._u[1] - self.u_trim)
+            s = self.W * (G @ (self._u[0] - self._u[1]))
+            e = self.W * (x - p1)
+            ss = float(s @ s)
+            sep = ss ** 0.5
+            if sep > FLOOR:
+                alpha = float(s @ e) / ss
+                res = float(np.linalg.norm(e - alpha * s))
+                if sep > RATIO * res:
+                    vote = Vote(alpha, 0 if alpha >= 0.5 else 1, BAND < alpha < 1.0 - BAND,
+                                sep, res)
+        self._x.appendleft(np.array(x, dtype=float))
+        self._model = model
+        return vote
+
+    def get_state(self) -> dict:
+        ser = lambda a: [float(v) for v in np.asarray(a).ravel()]  # noqa: E731
+        return {"x": [ser(a) for a in self._x], "u": [ser(a) for a in self._u],
+                "model": None if self._model is None else [ser(a) for a in self._model]}
+
+    def set_state(self, st: dict) -> None:
+        x = [np.array(a, dtype=float) for a in st["x"]]
+        u = [np.array(a, dtype=float) for a in st["u"]]
+        if len(x) > self.d + 1 or any(a.shape != (4,) for a in x) or len(u) > 2 \
+                or any(a.shape != (2,) for a in u):
+            raise ValueError("latency detector state: bad history shapes")
+        m = st["model"]
+        model = None
+        if m is not None:
+            shapes = ((4, 4), (4, 4), (4, 2))
+            model = tuple(np.array(a, dtype=float).reshape(sh) for a, sh in zip(m, shapes))
+        self.reset()
+        self._x.extend(x)
+        self._u.extend(u)
+        self._model = model
+
+
+class LatencyVotes:
+    """Decision from the votes: the first informative sample decides; a decision changes after
+    ``SWITCH_AFTER`` consecutive votes against it. ``estimate`` is the nearer latency;
+    ``intermediate`` says the reading lies between 0 and 1 sample (no design certified).
+
+    Parameters
+    ----------
+    fixed : int or None
+        The configured latency (``command_latency`` 0 or 1), or None for ``"auto"``.
+    """
+
+    def __init__(self, fixed: int | None) -> None:
+        self.fixed = fixed
+        self.reset()
+
+    def reset(self) -> None:
+        self.estimate: int | None = None   # what the measurements say (None: not yet)
+        self.intermediate = False          # the last decision was "between 0 and 1"
+        self.against = 0
+        self.last_alpha: float | None = None
+
+    def add(self, vote: Vote | None) -> str | None:
+        """Take one sample's vote; returns a message when the reading changes."""
+        if vote is None:
+            return None
+        self.last_alpha = vote.alpha
+        if self.estimate is None:
+            return self._set(vote)
+        agrees = vote.latency == self.estimate and vote.between == self.intermediate
+        self.against = 0 if agrees else self.against + 1
+        if self.against >= SWITCH_AFTER:
+            return self._set(vote)
+        return None
+
+    def _set(self, vote: Vote) -> str:
+        self.against = 0
+        self.estimate, self.intermediate = vote.latency, vote.between
+        if vote.between:
+            return (f"the measured command latency lies between 0 and 1 sample (alpha = "
+                    f"{vote.alpha:.2f}; 1 = latency 0, 0 = latency 1): no design is certified "
+                    f"for it; running the latency-{vote.latency} design")
+        return f"measured command latency: {vote.latency} sample(s) (alpha = {vote.alpha:.3f})"
+
+    def get_state(self) -> dict:
+        return {"estimate": self.estimate, "intermediate": self.intermediate,
+                "against": self.against, "last_alpha": self.last_alpha}
+
+    def set_state(self, st: dict) -> None:
+        est = st["estimate"]
+        if est not in (None, 0, 1):
+            raise ValueError("latency votes state: estimate must be null, 0 or 1")
+        self.estimate, self.intermediate = est, bool(st["intermediate"])
+        self.against = int(st["against"])
+        self.last_alpha = None if st["last_alpha"] is None else float(st["last_alpha"])

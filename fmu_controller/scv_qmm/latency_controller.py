@@ -1,0 +1,271 @@
+"""The controller certified at command latency 0 and 1: two designs and a latency detector.
+
+``make_controller(settings)`` is the one entry point of the FMU and of every user: it composes
+
+* the **latency-0 law**: the configured ``mode`` (:class:`~scv_qmm.controller.QMMController`,
+  the command computed at ``t_k`` acts over ``[t_k, t_k + Ts)``);
+* the **latency-1 law** (:class:`LatencyOneLaw`): the nested augmented-state sets designed with
+  the last sent command in the state (18 states, ``data/augmented_hull_lat1.npz``, the 5-vertex
+  hull covering k_Rc 0.8..1.2), for a command acting over ``[t_k+1, t_k+2)``;
+* the **detector** (:mod:`scv_qmm.latency`), fed with every measurement and every sent command.
+
+Per sample the latency-0 law always runs (it keeps its history, reference plan and gains
+current); the command sent is the law of the latency in force: ``command_latency`` when fixed,
+else the detected one. Until the first informative sample (``auto``) the latency-0 command is
+sent moved at most ``PROBE_MAX`` from the last sent command (status ``LATENCY_UNKNOWN``); a
+fixed latency that the measurements contradict keeps its law and reports ``LATENCY_MISMATCH``
+with a warning (:attr:`LatencyAwareController.notices`).
+
+Which latencies a mode certifies (:data:`CERTIFIES`): ``realtime`` and ``exact`` (the paper's
+LK form, infeasible at one sample, command-latency.md) latency 0 only; ``augmented``,
+``realtime_augmented`` (default) and ``exact_augmented`` latency 0 and 1 (at latency 1 the
+latency-1 sets alone: no online LK step is certified there). ``command_latency="1"`` with a
+latency-0-only mode is refused at construction.
+
+References
+----------
+.. [1] shared/spec/command-latency.md.
+.. [2] Z. Wan, M. V. Kothare, Automatica 39 (2003) (nested invariant ellipsoids).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from .augmented import NestedSets
+from .augmented_controller import _deviation, load_for
+from .controller import QMMController
+from .latency import LatencyDetector, LatencyVotes
+from .polytope import Polytope
+from .settings import ControllerSettings, SettingsError
+from .state import decode_state, encode_state
+from .status import Status, StepResult
+
+__all__ = ["CERTIFIES", "LatencyAwareController", "LatencyOneLaw", "make_controller",
+           "PROBE_MAX", "LATENCY1_POLYTOPE"]
+
+CERTIFIES = {"realtime": (0,), "exact": (0,), "augmented": (0, 1),
+             "realtime_augmented": (0, 1), "exact_augmented": (0, 1)}
+"""Command latencies [samples] each ``mode`` certifies."""
+LATENCY1_POLYTOPE = "hull"
+"""Vertex set of the shipped latency-1 sets (the reachable (pi1, pi3) for k_Rc 0.8..1.2)."""
+PROBE_MAX = float(np.deg2rad(3.0))
+"""Largest change of command per sample while the latency is unknown [rad]."""
+PROBE_MIN = float(np.deg2rad(0.1))
+"""Smallest fin change per sample while the latency is unknown (a dither when the latency-0
+command would not change enough to tell the latencies apart) [rad]."""
+UNKNOWN_WARN = 25
+"""Samples without an informative measurement after which a warning is issued [-]."""
+_KEYS = ("law0", "det", "votes", "v", "u_sent", "k", "counts", "warned")
+
+
+def make_controller(settings: ControllerSettings | None = None) -> "LatencyAwareController":
+    """The controller for ``settings`` (every mode, every ``command_latency``)."""
+    return LatencyAwareController(settings)
+
+
+class LatencyOneLaw:
+    """The latency-1 sets: ``u(k) = u_ff(t_k+1) + F(level) xi``, ``xi`` with ``u(k-1)``.
+
+    ``xi = [x(k) - x_r(k); ...; x(k-d) - x_r(k-d); u(k-1) - u_ff(t_k)]``: the deviations of the
+    latency-0 law's history and the deviation of the command that acts over ``[t_k, t_k+1)``
+    from the feed-forward planned for that interval.
+    """
+
+    def __init__(self, s: ControllerSettings, model) -> None:
+        s1 = replace(s, polytope=LATENCY1_POLYTOPE)
+        self.design = load_for(s1, Polytope(LATENCY1_POLYTOPE, model, s.Ts), latency=1)
+        self.sets = NestedSets(self.design)
+        self.fallback = s.fallback
+
+    def command(self, xi: np.ndarray, ff_next: np.ndarray, tail: np.ndarray
+                ) -> tuple[np.ndarray, Status, float, str]:
+        """Unsaturated command, status, level and detail for ``xi``."""
+        sel = self.sets.select(xi, self.sets.scale(tail))
+        if sel.certified:
+            return ff_next + sel.u, Status.CERTIFIED, float(sel.level), \
+                f"latency-1 set level {sel.level:.4f}"
+        detail = f"outside the latency-1 sets (xi' P_0 xi / a^2 = {sel.value:.4g})"
+        if self.fallback == "trim":
+            return ff_next.copy(), Status.FALLBACK_INFEASIBLE, -1.0, detail + ", trim"
+        return ff_next + sel.u, Status.FALLBACK_INFEASIBLE, -1.0, \
+            detail + ", outermost gain saturated"
+
+
+class LatencyAwareController:
+    """Controller with a certified design per command latency (see module docstring).
+
+    Same interface as :class:`~scv_qmm.controller.QMMController`: ``step``, ``reset``,
+    ``initial_command``, ``get_state``/``set_state``, ``counts``, ``settings``, ``model``.
+
+    Attributes
+    ----------
+    law0 : QMMController
+        The configured mode (the latency-0 law).
+    law1 : LatencyOneLaw or None
+        The latency-1 sets (None for modes that certify latency 0 only).
+    notices : list of str
+        Warnings since the last :meth:`pop_notices` (detected latency, mismatches).
+    latency : int or None
+        The latency whose law is applied (None: unknown yet).
+    """
+
+    def __init__(self, settings: ControllerSettings | None = None) -> None:
+        t0 = time.perf_counter()
+        self.law0 = QMMController(settings)
+        s = self.settings = self.law0.settings
+        self.model, self.u_max = self.law0.model, self.law0.u_max
+        self.certifies = CERTIFIES[s.mode]
+        fixed = s.latency_fixed
+        if fixed is not None and fixed not in self.certifies:
+            raise SettingsError(
+                f"command_latency={s.command_latency!r}: mode {s.mode!r} certifies command "
+                f"latency {' and '.join(map(str, self.certifies))} only (the paper's LK form is "
+                "infeasible at one sample); use mode 'realtime_augmented' (default) or "
+                "'augmented', or command_latency 'auto'")
+        self.law1 = LatencyOneLaw(s, self.model) if 1 in self.certifies else None
+        self.detector = LatencyDetector(s.delay, s.scaling, self.model.u_trim)
+        self.votes = LatencyVotes(fixed)
+        self.notices: list[str] = []
+        self.reset()
+        self.build_time = time.perf_counter() - t0
+
+    # -- public API ---------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to construction (history, plan, detector, counters)."""
+        self.law0.reset()
+        self.detector.reset()
+        self.votes.reset()
+        self._u_sent = self.initial_command()
+        self.detector.sent(self._u_sent)
+        self._v: np.ndarray | None = None    # u(k-1) - u_ff planned for its interval
+        self._k = 0
+        self._warned = False
+        self.counts = {st.name: 0 for st in Status}
+
+    @property
+    def latency(self) -> int | None:
+        fixed = self.settings.latency_fixed
+        return fixed if fixed is not None else self.votes.estimate
+
+    def initial_command(self) -> np.ndarray:
+        """Command before the first sample (the trim, saturated) [rad], shape (2,)."""
+        return self.law0.initial_command()
+
+    def pop_notices(self) -> list[str]:
+        """Warnings issued since the last call (oldest first)."""
+        out, self.notices = self.notices, []
+        return out
+
+    def step(self, t: float, x_meas: object, z_ref: float, pi: object = None) -> StepResult:
+        """One sample (see :meth:`QMMController.step`); never raises."""
+        t_start = time.perf_counter()
+        r0 = self.law0.step(t, x_meas, z_ref, pi)
+        try:
+            res = self._compose(float(t), x_meas, r0)
+        except Exception as exc:  # last-resort guard, as QMMController.step
+            res = replace(r0, u=np.clip(self._u_sent, -self.u_max, self.u_max),
+                          status=int(Status.FALLBACK_UNCERTIFIED),
+                          detail=f"internal error: {exc!r}")
+        self._u_sent = np.array(res.u, dtype=float)
+        self.law0._u_last = self._u_sent.copy()    # a held command repeats what was sent
+        self.detector.sent(self._u_sent)
+        res = replace(res, solve_time=time.perf_counter() - t_start)
+        self.counts[Status(res.status).name] += 1
+        self._k += 1
+        return res
+
+    # -- internals ----------------------------------------------------------------------
+    def _compose(self, t: float, x_meas: object, r0: StepResult) -> StepResult:
+        if r0.status == Status.BAD_INPUT:
+            return replace(r0, u=self._u_sent.copy())
+        law0 = self.law0
+        x = law0._xh[0]
+        model = law0.polytope.discrete(law0.polytope.weights(np.asarray(r0.pi, dtype=float)))
+        msg = self.votes.add(self.detector.observe(x, model))
+        ref = law0._ref_k
+        ff_next = law0.planner.feed_forward_at(t + self.settings.Ts)
+        if self._v is None:                       # k = 0: the initial output acts over [t0, t1)
+            self._v = self._u_sent - ref.u_ff
+        lat = self.latency
+        if lat is None:
+            res = self._probe(r0)
+        elif lat == 0 or self.law1 is None:
+            res = r0
+        else:
+            xi = np.concatenate([_deviation(law0, ref), self._v])
+            u, status, level, detail = self.law1.command(xi, ff_next, ref.tail)
+            u = np.clip(u, -self.u_max, self.u_max)
+            if not np.all(np.isfinite(u)):
+                u, status = np.clip(ff_next, -self.u_max, self.u_max), Status.NO_GAIN
+            res = replace(r0, u=u, status=int(status), gamma=0.0, aug_level=level,
+                          detail=detail)
+        res = self._flag(res, msg)
+        self._v = np.asarray(res.u, dtype=float) - ff_next
+        return res
+
+    def _probe(self, r0: StepResult) -> StepResult:
+        """Latency unknown: the latency-0 command, moved at most PROBE_MAX from the last."""
+        prev = self._u_sent
+        u = np.clip(r0.u, prev - PROBE_MAX, prev + PROBE_MAX)
+        if float(np.max(np.abs(u - prev))) < PROBE_MIN:
+            u = prev + np.array([PROBE_MIN if self._k % 2 == 0 else -PROBE_MIN, 0.0])
+        u = np.clip(u, -self.u_max, self.u_max)
+        if self._k >= UNKNOWN_WARN and not self._warned:
+            self._warned = True
+            self.notices.append(f"command latency still unknown after {self._k} samples: the "
+                                "measurements do not respond to the commands as either "
+                                "latency predicts (is the command connected?)")
+        return replace(r0, u=u, status=int(Status.LATENCY_UNKNOWN),
+                       detail=f"latency unknown (probe); latency-0 law: {r0.detail}")
+
+    def _flag(self, res: StepResult, msg: str | None) -> StepResult:
+        """Mark samples whose applied law does not match the measured latency."""
+        v, fixed = self.votes, self.settings.latency_fixed
+        applied = fixed if fixed is not None else v.estimate
+        if self.law1 is None and applied == 1:
+            applied = 0                           # a latency-0-only mode in a latency-1 loop
+        measured = v.estimate
+        mismatch = v.intermediate or (measured is not None and applied is not None
+                                      and measured != applied)
+        if msg is not None:
+            if mismatch:
+                msg += (f"; the applied design is certified for latency {applied} "
+                        f"(command_latency={self.settings.command_latency!r}, mode "
+                        f"{self.settings.mode!r}): status {int(Status.LATENCY_MISMATCH)} "
+                        "LATENCY_MISMATCH until they agree")
+            self.notices.append(msg)
+        if mismatch and res.status != Status.BAD_INPUT:
+            return replace(res, status=int(Status.LATENCY_MISMATCH),
+                           detail=f"latency mismatch; {res.detail}")
+        return res
+
+    def get_state(self) -> bytes:
+        """Run-time state (both laws, detector, votes) as bytes; bit-exact replay."""
+        ser = lambda a: None if a is None else [float(x) for x in a]  # noqa: E731
+        return encode_state(self.settings, {
+            "law0": self.law0.get_state().decode("ascii"), "det": self.detector.get_state(),
+            "votes": self.votes.get_state(), "v": ser(self._v), "u_sent": ser(self._u_sent),
+            "k": self._k, "counts": self.counts, "warned": self._warned})
+
+    def set_state(self, blob: bytes) -> None:
+        """Restore :meth:`get_state` (same settings); :class:`SettingsError` otherwise."""
+        p = decode_state(self.settings, blob, _KEYS)
+        try:
+            law0_blob = p["law0"].encode("ascii")
+            v = None if p["v"] is None else np.array(p["v"], dtype=float).reshape(2)
+            u_sent = np.array(p["u_sent"], dtype=float).reshape(2)
+            counts = {st.name: int(p["counts"][st.name]) for st in Status}
+            k, warned = int(p["k"]), bool(p["warned"])
+            det = LatencyDetector(self.settings.delay, self.settings.scaling,
+                                  self.model.u_trim)
+            det.set_state(p["det"])
+            votes = LatencyVotes(self.settings.latency_fixed)
+            votes.set_state(p["votes"])
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise SettingsError(f"controller state: malformed content ({exc!r})") from exc
+        self.law0.set_state(law0_blob)
+        self.detector, self.votes, self._v, self._u_sent = det, votes, v, u_sent
+        self.counts, self._k, self._warned = counts, k, warned
