@@ -178,8 +178,11 @@ class QMMController(Fmi2Slave):
         self.z_ref_applied, self.governed = float(r.z_ref_applied), bool(r.governed)
         self.pi1, self.pi3 = float(r.pi[0]), float(r.pi[1])
         self.aug_level = float(r.aug_level)
-        for msg in self._ctl.pop_notices():
-            self.report(f"t={t:.3f}: warning: {msg}", Fmi2Status.warning)
+        for warn, msg in self._ctl.pop_notices():
+            if warn:
+                self.report(f"t={t:.3f}: warning: {msg}", Fmi2Status.warning)
+            else:
+                self.report(f"t={t:.3f}: {msg}")
         if r.status != 0:
             self.report(f"t={t:.3f}: status {int(r.status)} ({scv_qmm.Status(r.status).name}): "
                         f"{r.detail}")

@@ -8,7 +8,7 @@ system:
   instances:
     controller:
       fmu: ../build/fmus/QMMController.fmu
-      parameters: {mode: exact, polytope: box, reference: raw}
+      parameters: {mode: exact, polytope: box, reference: raw, command_latency: 0}
       inputs: {z_ref: 0.0}
     plant:
       fmu: ../build/fmus/SupercavPlant.fmu

@@ -52,6 +52,7 @@ References
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import zipfile
 from dataclasses import dataclass
@@ -63,7 +64,8 @@ import scipy.linalg as sla
 from .certificate import normalised_min_eig
 
 __all__ = ["FORMAT", "VERSION", "DATA_DIR", "augment", "AugmentedDesign", "load_design",
-           "save_design", "design_path", "set_eigs", "NestedSets", "Selection"]
+           "save_design", "design_path", "set_eigs", "NestedSets", "Selection",
+           "design_fingerprint", "settings_fingerprint"]
 
 FORMAT = "scv_qmm.augmented"
 VERSION = 1
@@ -76,6 +78,26 @@ direction is the harder one at one sample of latency, command-latency.md)."""
 MODEL_FIELDS = ("V", "L", "R", "Rn", "m", "n", "sigma", "Cx0", "cavitator_in_A")
 """Settings that determine the vertex models (``k_Rc`` and ``g`` do not: the vertices are fixed
 ``pi`` values, gravity only moves the trim, which enters through the margin scale)."""
+FINGERPRINT_FIELDS = MODEL_FIELDS + ("Ts", "delay", "polytope", "latency")
+"""What a stored design depends on; their hash is the design's ``meta["fingerprint"]``."""
+
+
+def design_fingerprint(inputs: dict) -> str:
+    """SHA-256 of the :data:`FINGERPRINT_FIELDS` of a design's inputs (``latency`` 0 if absent).
+
+    A stored design fits a controller exactly when this equals :func:`settings_fingerprint`
+    of its settings: a stale file is detected by the hash, not by lists of names.
+    """
+    rec = {k: inputs.get(k, 0 if k == "latency" else None) for k in FINGERPRINT_FIELDS}
+    return hashlib.sha256(json.dumps(rec, sort_keys=True).encode()).hexdigest()
+
+
+def settings_fingerprint(s, polytope: str, latency: int) -> str:
+    """:func:`design_fingerprint` of the design that settings ``s`` need (``polytope``,
+    ``latency``) [``s``: :class:`~scv_qmm.settings.ControllerSettings`]."""
+    rec = {k: getattr(s, k) for k in MODEL_FIELDS}
+    rec.update(Ts=s.Ts, delay=s.delay, polytope=polytope, latency=latency)
+    return design_fingerprint(rec)
 
 
 def augment(Phi: np.ndarray, Gd: np.ndarray, G: np.ndarray, d: int, latency: int = 0
@@ -189,6 +211,7 @@ def design_path(polytope: str, folder: Path | None = None, latency: int = 0) -> 
 def save_design(des: AugmentedDesign, path: Path) -> None:
     """Write a design as ``.npz`` (numeric arrays + the JSON ``meta`` string; no pickle)."""
     meta = {**des.meta, "format": FORMAT, "version": VERSION}
+    meta["fingerprint"] = design_fingerprint(meta.get("inputs", {}))
     arrays = {k: np.asarray(getattr(des, k), dtype=float) for k in _ARRAYS}
     np.savez(Path(path), meta=np.array(json.dumps(meta, indent=1, sort_keys=True)), **arrays)
 

@@ -34,7 +34,7 @@ from dataclasses import replace
 import numpy as np
 
 from .augmented import (MODEL_FIELDS, AugmentedDesign, NestedSets, Selection, design_path,
-                        load_design, set_eigs)
+                        load_design, set_eigs, settings_fingerprint)
 from .controller import QMMController
 from .polytope import Polytope
 from .reference import RefPoint, govern
@@ -75,6 +75,10 @@ def load_for(s: ControllerSettings, poly: Polytope, latency: int = 0) -> Augment
         bad.append(f"delay (design {des.d}, settings {s.delay})")
     if des.latency != latency:
         bad.append(f"command latency (design {des.latency}, wanted {latency})")
+    want = settings_fingerprint(s, s.polytope, latency)
+    if des.meta.get("fingerprint") != want:
+        bad.append(f"fingerprint (design {str(des.meta.get('fingerprint'))[:12]}, settings "
+                   f"{want[:12]})")
     if not bad:
         for i, v in enumerate(poly.models):
             if not all(np.allclose(a, b, rtol=1e-9, atol=1e-12) for a, b in
@@ -152,6 +156,7 @@ class AugmentedController(_WithSets):
             ref = self.planner.sample(t, z_ref, x[0])
             self._push(self._rh, ref.x_ref)
             sel = self._select(ref)
+        self._ref_k = ref  # the sample's reference point (read by the latency composition)
         u, detail = _law(self, ref, sel)
         status = Status.CERTIFIED if sel.certified else Status.FALLBACK_INFEASIBLE
         if sel.certified and self.settings.reference == "governor":

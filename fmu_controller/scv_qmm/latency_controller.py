@@ -106,8 +106,9 @@ class LatencyAwareController:
         The configured mode (the latency-0 law).
     law1 : LatencyOneLaw or None
         The latency-1 sets (None for modes that certify latency 0 only).
-    notices : list of str
-        Warnings since the last :meth:`pop_notices` (detected latency, mismatches).
+    notices : list of (bool, str)
+        Messages since the last :meth:`pop_notices`: ``(is_warning, text)``; the detected
+        latency is information, a mismatch or a latency that stays unknown a warning.
     latency : int or None
         The latency whose law is applied (None: unknown yet).
     """
@@ -128,7 +129,7 @@ class LatencyAwareController:
         self.law1 = LatencyOneLaw(s, self.model) if 1 in self.certifies else None
         self.detector = LatencyDetector(s.delay, s.scaling, self.model.u_trim)
         self.votes = LatencyVotes(fixed)
-        self.notices: list[str] = []
+        self.notices: list[tuple[bool, str]] = []
         self.reset()
         self.build_time = time.perf_counter() - t0
 
@@ -154,8 +155,8 @@ class LatencyAwareController:
         """Command before the first sample (the trim, saturated) [rad], shape (2,)."""
         return self.law0.initial_command()
 
-    def pop_notices(self) -> list[str]:
-        """Warnings issued since the last call (oldest first)."""
+    def pop_notices(self) -> list[tuple[bool, str]]:
+        """``(is_warning, text)`` messages issued since the last call (oldest first)."""
         out, self.notices = self.notices, []
         return out
 
@@ -215,9 +216,9 @@ class LatencyAwareController:
         u = np.clip(u, -self.u_max, self.u_max)
         if self._k >= UNKNOWN_WARN and not self._warned:
             self._warned = True
-            self.notices.append(f"command latency still unknown after {self._k} samples: the "
-                                "measurements do not respond to the commands as either "
-                                "latency predicts (is the command connected?)")
+            self.notices.append((True, f"command latency still unknown after {self._k} "
+                                 "samples: the measurements do not respond to the commands "
+                                 "as either latency predicts (is the command connected?)"))
         return replace(r0, u=u, status=int(Status.LATENCY_UNKNOWN),
                        detail=f"latency unknown (probe); latency-0 law: {r0.detail}")
 
@@ -236,7 +237,7 @@ class LatencyAwareController:
                         f"(command_latency={self.settings.command_latency!r}, mode "
                         f"{self.settings.mode!r}): status {int(Status.LATENCY_MISMATCH)} "
                         "LATENCY_MISMATCH until they agree")
-            self.notices.append(msg)
+            self.notices.append((mismatch, msg))
         if mismatch and res.status != Status.BAD_INPUT:
             return replace(res, status=int(Status.LATENCY_MISMATCH),
                            detail=f"latency mismatch; {res.detail}")

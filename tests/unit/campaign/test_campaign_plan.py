@@ -81,12 +81,12 @@ def test_targets_are_checked_against_the_fmus(write_campaign):
 
 
 def test_values_are_type_checked_per_value(write_campaign):
-    found = errors(write_campaign, GOOD.replace("choice: [p, neg]", "choice: [p, 3]")
+    found = errors(write_campaign, GOOD.replace("choice: [p, neg]", "choice: [p, 3.5]")
                    .replace("values: [0.5, 1.0]", "values: [0.5, x]"))
     assert found == ["vary.z_cmd.values[1]: controller.z_ref is a Real variable and expects a "
                      "number, got 'x'",
                      "vary.mode.choice[1]: controller.mode is a String variable and expects a "
-                     "string, got 3"]
+                     "string (or an integer, written as its digits), got 3.5"]
 
 
 def test_event_targets_must_fit_the_events(write_campaign):

@@ -115,20 +115,28 @@ class Run:
         return float(self.t[idx[-1]]) if idx.size else -1.0
 
 
-def closed_loop(ctl, plant, z_target: float, T: float, z_limit: float = 100.0) -> Run:
+def closed_loop(ctl, plant, z_target: float, T: float, z_limit: float = 100.0,
+                latency: int = 0) -> Run:
     """Run ``ctl`` against ``plant`` for ``T`` seconds at ``TS`` (t_k = k TS); a run whose
-    depth leaves ``z_limit`` [m] (or turns non-finite) ends at that sample."""
+    depth leaves ``z_limit`` [m] (or turns non-finite) ends at that sample.
+
+    ``latency = 0``: the command computed from ``x(t_k)`` acts over ``[t_k, t_k+1)``
+    (Gauss-Seidel); ``1``: over ``[t_k+1, t_k+2)``, the first interval getting the
+    controller's ``initial_command()`` (a Jacobi master). ``Run.u`` holds the commands the
+    controller computed at each sample (the plant applies them ``latency`` samples later)."""
     n = int(round(T / TS))
     t = np.arange(n) * TS
     X, U = np.zeros((n, 4)), np.zeros((n, 2))
     S, C, Z = np.zeros(n, int), np.zeros(n, int), np.zeros(n)
     results = []
+    held = ctl.initial_command()
     for k in range(n):
         X[k] = plant.x
         r = ctl.step(t[k], X[k], z_target)
         results.append(r)
         U[k], S[k], Z[k] = r.u, r.status, r.z_ref_applied
-        plant.step(r.u, TS)
+        plant.step(r.u if latency == 0 else held, TS)
+        held = r.u
         C[k] = plant.contact
         if not np.all(np.isfinite(plant.x)) or abs(plant.x[0]) > z_limit:
             return Run(t[:k + 1], X[:k + 1], U[:k + 1], S[:k + 1], C[:k + 1], Z[:k + 1],

@@ -93,7 +93,7 @@ def test_bad_input_holds_the_last_command(ctl):
 
 
 def test_step_never_raises_even_if_the_solver_does(monkeypatch):
-    c = QMMController(ControllerSettings(reference="raw", initial_gain=False))
+    c = QMMController(ControllerSettings(mode="realtime", reference="raw", initial_gain=False))
 
     def boom(*a, **k):
         raise RuntimeError("solver exploded")
@@ -105,7 +105,7 @@ def test_step_never_raises_even_if_the_solver_does(monkeypatch):
 
 
 def test_status_enum_values():
-    assert [int(s) for s in Status] == [0, 1, 2, 3, 4, 5]
+    assert [int(s) for s in Status] == [0, 1, 2, 3, 4, 5, 6, 7]
     assert Status.CERTIFIED == 0 and Status.NO_GAIN == 4 and Status.NOT_STARTED == 5
 
 
@@ -120,7 +120,7 @@ def test_result_is_frozen_and_complete(ctl):
 
 
 def test_scheduling_input_uses_and_clips_pi():
-    c = QMMController(ControllerSettings(scheduling="input", reference="raw"))
+    c = QMMController(ControllerSettings(mode="realtime", scheduling="input", reference="raw"))
     r = c.step(0.0, (-1e-3, 0.0, 0.0, 0.0), 0.0, pi=(2000.0, -5.0))
     assert r.pi == (865.625, 0.0)
     assert c.step(TS, (-1e-3, 0.0, 0.0, 0.0), 0.0, pi=None).status == Status.BAD_INPUT
@@ -128,7 +128,7 @@ def test_scheduling_input_uses_and_clips_pi():
 
 
 def test_measured_scheduling_sees_planing():
-    c = QMMController(ControllerSettings(reference="raw"))
+    c = QMMController(ControllerSettings(mode="realtime", reference="raw"))
     c.step(0.0, (0.0, 0.0, 0.0, 0.0), 0.0)
     for k in range(1, 3):
         c.step(k * TS, (0.0, 0.0, 0.0, 0.0), 0.0)
@@ -138,17 +138,17 @@ def test_measured_scheduling_sees_planing():
 
 
 def test_raw_step_is_infeasible_at_k0_and_falls_back_to_trim_without_gain():
-    c = QMMController(ControllerSettings(reference="raw", initial_gain=False))
+    c = QMMController(ControllerSettings(mode="realtime", reference="raw", initial_gain=False))
     r = c.step(0.0, (0.0, 0.0, 0.0, 0.0), 1.0)
     assert r.status == Status.NO_GAIN
     np.testing.assert_allclose(r.u, c.model.u_trim)
-    trim_fb = QMMController(ControllerSettings(reference="raw", fallback="trim",
+    trim_fb = QMMController(ControllerSettings(mode="realtime", reference="raw", fallback="trim",
                                                initial_gain=False))
     assert trim_fb.step(0.0, (0.0, 0.0, 0.0, 0.0), 1.0).status in (1, 2)
 
 
 def test_raw_step_with_initial_gain_uses_saturated_feedback():
-    c = QMMController(ControllerSettings(reference="raw"))   # initial_gain=True (default)
+    c = QMMController(ControllerSettings(mode="realtime", reference="raw"))  # initial_gain=True
     assert c._F is not None
     r = c.step(0.0, (0.0, 0.0, 0.0, 0.0), 1.0)
     assert r.status in (Status.FALLBACK_INFEASIBLE, Status.FALLBACK_UNCERTIFIED)

@@ -29,7 +29,8 @@ scv_plant = pytest.importorskip("scv_plant")
 TS = 0.008
 TOL = 1e-7           # normalised smallest eigenvalue tolerance (stored sets pass with >= 0)
 U20 = np.deg2rad(20.0)
-DESIGN_FILES = sorted(aug.DATA_DIR.glob("augmented_*.npz"))
+DESIGN_FILES = sorted(p for p in aug.DATA_DIR.glob("augmented_*.npz")
+                      if "_lat" not in p.stem)   # latency-1 sets: test_qmm_latency.py
 POLYTOPES = [p.stem.split("_", 1)[1] for p in DESIGN_FILES]
 
 

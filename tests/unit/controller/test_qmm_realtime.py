@@ -34,7 +34,7 @@ TRAJ_REL = 0.02                 # trajectory bound (see _traj_dev)
 def _ctl(**kw) -> QMMController:
     with warnings.catch_warnings():
         warnings.simplefilter("error", RealtimeTableWarning)   # the shipped table must fit
-        return QMMController(ControllerSettings(**kw))
+        return QMMController(ControllerSettings(**{"mode": "realtime", **kw}))
 
 
 def _full_cert(ctl: QMMController, req: SolveRequest, sol) -> Certificate:
@@ -95,7 +95,8 @@ def _check_every_command(ctl: QMMController, run: dict) -> int:
 def test_shipped_table_fits_and_every_shape_is_certified(polytope):
     ctl = _ctl(polytope=polytope)
     st = ctl.strategy
-    assert ctl.settings.mode == "realtime" == ControllerSettings().mode   # the default
+    assert ctl.settings.mode == "realtime"
+    assert ControllerSettings().mode == "realtime_augmented"   # the default: this step + sets
     assert isinstance(st, RealtimeStrategy)
     assert st.table.source == str(table_path(polytope))
     assert st.table.design["polytope"] == polytope and st.rejected == []

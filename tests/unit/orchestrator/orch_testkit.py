@@ -154,7 +154,8 @@ def controller_md(step: str | None = "0.008") -> ModelDescription:
     v += [var(n, 30 + i, "parameter", start="1") for i, n in enumerate(["Ts", "u_max", "q1_z"])]
     v += [var("polytope", 40, "parameter", "String", start="hull"),
           var("reference", 41, "parameter", "String", start="quintic"),
-          var("mode", 42, "parameter", "String", start="realtime")]
+          var("mode", 42, "parameter", "String", start="realtime_augmented"),
+          var("command_latency", 43, "parameter", "String", start="auto")]
     return model("QMMController", v, step)
 
 
