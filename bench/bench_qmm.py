@@ -50,6 +50,7 @@ t_import = time.perf_counter()
 import cvxpy as cp  # noqa: E402
 
 from scv_qmm import ControllerSettings, QMMController  # noqa: E402
+from scv_qmm.latency_controller import make_controller  # noqa: E402
 from scv_qmm.certificate import certify  # noqa: E402
 from scv_qmm.exact import ExactStrategy  # noqa: E402
 from scv_qmm.lmi import ScaledProblem  # noqa: E402
@@ -104,24 +105,30 @@ def _stats(a: list[float]) -> dict:
             "max_ms": float(v.max())}
 
 
-def _realtime_loop(T: float, k_Rc: float, mode: str = "realtime"
-                   ) -> tuple[list[float], list[float], list[int], float]:
+def _realtime_loop(T: float, k_Rc: float, mode: str = "realtime", composed: bool = False,
+                   latency: int = 0) -> tuple[list[float], list[float], list[int], float]:
     """Closed loop of the real-time mode (or ``mode``, e.g. ``realtime_augmented``).
 
-    Returns per-step wall times [s] (``StepResult.solve_time``), per-step CPU times of the
-    calling thread [s] (not inflated by other processes preempting it), statuses, build time.
+    ``composed``: the controller the FMU runs (``make_controller``: the mode as latency-0 law,
+    the latency-1 sets, the detector); ``latency``: the plant applies each command that many
+    samples late (1: a Jacobi master). Returns per-step wall times [s]
+    (``StepResult.solve_time``), per-step CPU times of the calling thread [s] (not inflated by
+    other processes preempting it), statuses, build time.
     """
     t0 = time.perf_counter()
-    ctl = QMMController(ControllerSettings(mode=mode))
+    ctl = (make_controller if composed else QMMController)(ControllerSettings(mode=mode))
     build = time.perf_counter() - t0
     plant = _plant(k_Rc)
     times, cpu, statuses = [], [], []
+    held = ctl.initial_command()
     for k in range(int(round(T / TS))):
         x = np.asarray(plant.x, dtype=float)
         c0 = time.thread_time()
         r = ctl.step(k * TS, x, 1.0)
         cpu.append(time.thread_time() - c0)
-        plant.step(u=(float(r.u[0]), float(r.u[1])), h=TS)
+        u = r.u if latency == 0 else held
+        held = r.u
+        plant.step(u=(float(u[0]), float(u[1])), h=TS)
         times.append(r.solve_time)
         statuses.append(r.status)
     return times, cpu, statuses, build
@@ -245,7 +252,9 @@ def _print_results(res: dict, args) -> None:
             ("realtime_step_first_T", f"realtime mode, step (first {args.T:g} s)"),
             ("realtime_step_all_samples", f"realtime mode, step ({args.T_rt:g} s)"),
             ("realtime_step_cpu_all_samples", f"  same, thread CPU time ({args.T_rt:g} s)"),
-            ("realtime_augmented_step_all_samples", f"realtime_augmented, step ({args.T_rt:g} s)"))
+            ("realtime_augmented_step_all_samples", f"realtime_augmented, step ({args.T_rt:g} s)"),
+            ("default_lat0_step_all_samples", f"default (composed), latency 0 ({args.T_rt:g} s)"),
+            ("default_lat1_step_all_samples", f"default (composed), latency 1 ({args.T_rt:g} s)"))
     ms = BUDGET * 1e3
     for key, label in rows:
         st = res[key]
@@ -298,6 +307,9 @@ def main(argv: list[str] | None = None) -> int:
                 "realtime_step_cpu_all_samples": _stats(rt_cpu)})
     ra_times = _realtime_loop(args.T_rt, args.k_rc, "realtime_augmented")[0]
     res["realtime_augmented_step_all_samples"] = _stats(ra_times)
+    for lat in (0, 1):
+        res[f"default_lat{lat}_step_all_samples"] = _stats(
+            _realtime_loop(args.T_rt, args.k_rc, ControllerSettings().mode, True, lat)[0])
     _print_results(res, args)
     if not args.no_orchestrate:
         res["orchestrate_paper_nominal_realtime"] = _orchestrate(args.fmu_dir, args.repeat)

@@ -34,12 +34,18 @@ __all__ = ["LatencyDetector", "LatencyVotes", "Vote", "FLOOR", "RATIO", "SWITCH_
 FLOOR = 1e-6
 """Smallest scaled separation ``|W s|`` of an informative sample [-] (``W`` = diag of the
 controller's ``scaling``: 1 deg of fin change separates by about 3.4)."""
-RATIO = 10.0
-"""An informative sample separates the hypotheses by at least this many residuals [-]."""
+RATIO = 20.0
+"""An informative sample separates the hypotheses by at least this many residuals [-] (so the
+model error moves ``alpha`` by at most 1/RATIO)."""
 SWITCH_AFTER = 3
 """Consecutive informative samples against the current decision that change it [-]."""
-BAND = 0.25
-"""``alpha`` within this distance of 0 or 1 reads as that latency; between: neither [-]."""
+RECENT = 8
+"""Informative samples kept to judge consistency: when at least ``SWITCH_AFTER`` of them read
+0 and as many read 1, the measurements fit neither latency consistently [-]."""
+BAND = 0.1
+"""``alpha`` within this distance of 0 or 1 reads as that latency; between: neither [-]
+(``alpha`` is about ``1 - latency / Ts``: 0.1 is 0.8 ms at 8 ms; measured, the plant core at 1 ms
+of latency reads 0.875, at 7 ms 0.130)."""
 
 
 @dataclass(frozen=True)
@@ -146,14 +152,28 @@ class LatencyVotes:
     def reset(self) -> None:
         self.estimate: int | None = None   # what the measurements say (None: not yet)
         self.intermediate = False          # the last decision was "between 0 and 1"
+        self.inconsistent = False          # recent votes read both 0 and 1
         self.against = 0
         self.last_alpha: float | None = None
+        self._recent: deque = deque(maxlen=RECENT)
+
+    @property
+    def doubtful(self) -> bool:
+        """The reading is not one latency: between 0 and 1, or inconsistent."""
+        return self.intermediate or self.inconsistent
 
     def add(self, vote: Vote | None) -> str | None:
         """Take one sample's vote; returns a message when the reading changes."""
         if vote is None:
             return None
         self.last_alpha = vote.alpha
+        self._recent.append(vote.latency)
+        was = self.inconsistent
+        self.inconsistent = min(self._recent.count(0), self._recent.count(1)) >= SWITCH_AFTER
+        if self.inconsistent and not was:
+            return ("the measurements fit neither command latency consistently (of the last "
+                    f"{len(self._recent)} informative samples {self._recent.count(0)} read 0 "
+                    f"and {self._recent.count(1)} read 1): is the command reaching the plant?")
         if self.estimate is None:
             return self._set(vote)
         agrees = vote.latency == self.estimate and vote.between == self.intermediate
@@ -173,12 +193,16 @@ class LatencyVotes:
 
     def get_state(self) -> dict:
         return {"estimate": self.estimate, "intermediate": self.intermediate,
+                "inconsistent": self.inconsistent, "recent": list(self._recent),
                 "against": self.against, "last_alpha": self.last_alpha}
 
     def set_state(self, st: dict) -> None:
         est = st["estimate"]
-        if est not in (None, 0, 1):
-            raise ValueError("latency votes state: estimate must be null, 0 or 1")
+        recent = list(st["recent"])
+        if est not in (None, 0, 1) or len(recent) > RECENT or any(v not in (0, 1) for v in recent):
+            raise ValueError("latency votes state: estimate/recent must be null, 0 or 1")
+        self._recent = deque(recent, maxlen=RECENT)
+        self.inconsistent = bool(st["inconsistent"])
         self.estimate, self.intermediate = est, bool(st["intermediate"])
         self.against = int(st["against"])
         self.last_alpha = None if st["last_alpha"] is None else float(st["last_alpha"])

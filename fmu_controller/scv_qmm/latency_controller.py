@@ -229,16 +229,16 @@ class LatencyAwareController:
         if self.law1 is None and applied == 1:
             applied = 0                           # a latency-0-only mode in a latency-1 loop
         measured = v.estimate
-        mismatch = v.intermediate or (measured is not None and applied is not None
-                                      and measured != applied)
+        mismatch = v.doubtful or (measured is not None and applied is not None
+                                  and measured != applied)
         if msg is not None:
-            if mismatch:
+            if mismatch and not v.inconsistent:
                 msg += (f"; the applied design is certified for latency {applied} "
                         f"(command_latency={self.settings.command_latency!r}, mode "
                         f"{self.settings.mode!r}): status {int(Status.LATENCY_MISMATCH)} "
                         "LATENCY_MISMATCH until they agree")
             self.notices.append((mismatch, msg))
-        if mismatch and res.status != Status.BAD_INPUT:
+        if mismatch and res.status == Status.CERTIFIED:   # certified, but for another loop
             return replace(res, status=int(Status.LATENCY_MISMATCH),
                            detail=f"latency mismatch; {res.detail}")
         return res

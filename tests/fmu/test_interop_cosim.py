@@ -183,6 +183,40 @@ def test_libcosim_runs_the_ssp_like_the_fmus(ssp_path, libcosim_fmus):
     assert _close(out["rows"], libcosim_fmus["rows"]) == 0.0
 
 
+LIBCOSIM_SSP_RUN = """
+import json, sys
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+from libcosimpy.CosimObserver import CosimObserver
+log_output_level(CosimLogLevel.ERROR)   # libcosim's default level prints every FMU message
+ex = CosimExecution.from_ssp_file(sys.argv[1], step_size=8_000_000)
+index = {n: ex.slave_index_from_instance_name(n) for n in ("plant", "controller")}
+refs = {n: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for n, i in index.items()}
+obs = CosimObserver.create_last_value()
+ex.add_observer(obs)
+rows = []
+for k in range(int(sys.argv[2])):
+    assert ex.step(1), f"libcosim step {k} failed"
+    rows.append([obs.last_real_values(index["plant"], [refs["plant"]["z"]])[0],
+                 obs.last_integer_values(index["controller"], [refs["controller"]["status"]])[0],
+                 obs.last_integer_values(index["plant"], [refs["plant"]["contact"]])[0]])
+print(json.dumps(rows))
+"""
+
+
+@pytest.mark.slow
+def test_libcosim_runs_the_ssp_certified_to_the_end(ssp_path):
+    """The shipped SSP in libcosim with the defaults (Jacobi: one sample of command latency):
+    the controller detects the latency and runs its latency-1 design (docs/latency.md)."""
+    rows = run_json(LIBCOSIM_SSP_RUN, str(ssp_path), "625", timeout=900)     # 5 s
+    z = [r[0] for r in rows]
+    status = [r[1] for r in rows]
+    assert max(abs(v - 1.0) for v in z[312:]) <= 0.02          # within 2 % from 2.5 s on
+    assert sum(st == 0 for st in status) >= 0.99 * len(status)
+    assert status[0] == 7 and all(st == 0 for st in status[1:])   # unknown, then certified
+    assert all(r[2] == 0 for r in rows)                         # no planing contact
+
+
 def test_ssp_parameter_bindings_reach_the_fmus(fmu_dir, tmp_path, libcosim_fmus):
     from buildtools.ssp import write_closed_loop_ssp
 

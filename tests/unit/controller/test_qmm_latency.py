@@ -293,3 +293,41 @@ def test_bad_input_holds_the_last_sent_command():
     assert r1.status == Status.BAD_INPUT
     np.testing.assert_array_equal(r1.u, r0.u)
     assert isinstance(ctl, LatencyAwareController)
+
+
+def _split_latency_loop(s: float, T: float = 0.3):
+    """The plant gets the previous command for the first ``s`` of each interval."""
+    ctl = make_controller(ControllerSettings())
+    plant = make_plant(1.0)
+    held, status = ctl.initial_command(), []
+    for k in range(int(round(T / TS))):
+        r = ctl.step(k * TS, plant.x, 1.0)
+        plant.step(held, s)
+        plant.step(r.u, TS - s)
+        held = r.u
+        status.append(r.status)
+    return ctl, np.array(status)
+
+
+@pytest.mark.parametrize("s", [0.001, 0.004, 0.007])
+def test_a_latency_inside_the_sample_is_flagged(s):
+    ctl, status = _split_latency_loop(s)
+    assert ctl.votes.intermediate
+    assert abs(ctl.votes.last_alpha - (1.0 - s / TS)) < 0.02     # alpha ~ 1 - latency / Ts
+    assert np.all(status[1:] != Status.CERTIFIED)
+    assert any(w and "between 0 and 1 sample" in m for w, m in ctl.pop_notices())
+
+
+def test_commands_that_never_reach_the_plant_are_not_read_as_a_latency():
+    """A command that is not connected fits neither latency consistently: flagged, warned."""
+    ctl = make_controller(ControllerSettings())
+    plant = make_plant(1.0)
+    status = []
+    for k in range(60):
+        r = ctl.step(k * TS, plant.x, 1.0)
+        plant.step(ctl.initial_command(), TS)                 # the command is not connected
+        status.append(r.status)
+    notes = ctl.pop_notices()
+    assert ctl.votes.inconsistent or ctl.latency is None
+    assert not np.any(np.array(status[30:]) == Status.CERTIFIED)
+    assert any(w and ("neither command latency" in m or "still unknown" in m) for w, m in notes)
