@@ -13,8 +13,11 @@ differ by ``s = G (u(k-1) - u(k-2))``. With ``p1`` the latency-1 prediction and 
 scaling, :meth:`LatencyDetector.observe` estimates ``alpha = <W s, W (x(k) - p1)> / |W s|^2``
 (1 for latency 0, 0 for latency 1, in between for a latency inside the sample) and counts the
 sample as informative only when ``|W s|`` exceeds both an absolute floor and ``RATIO`` times
-the residual off the line ``p1 + alpha s`` (inside the cavity the design model is the plant's
-LTI model and that residual is roundoff; in planing contact it carries the model error).
+the residual off the line ``p1 + alpha s``, and only when the sample and the one before are
+inside the cavity (``pi = 0``: there the design model is the plant's LTI model and the residual
+is round-off). In planing contact the one-step model error can lie along ``s`` itself, where the
+residual test cannot see it (measured on the raw paper step: ``alpha`` -0.3 .. -0.1 at latency
+0 with bang-bang commands), so contact samples never vote.
 :class:`LatencyVotes` turns informative samples into a decision with hysteresis.
 
 References
@@ -35,8 +38,7 @@ FLOOR = 1e-6
 """Smallest scaled separation ``|W s|`` of an informative sample [-] (``W`` = diag of the
 controller's ``scaling``: 1 deg of fin change separates by about 3.4)."""
 RATIO = 20.0
-"""An informative sample separates the hypotheses by at least this many residuals [-] (so the
-model error moves ``alpha`` by at most 1/RATIO)."""
+"""An informative sample separates the hypotheses by at least this many residuals [-]."""
 SWITCH_AFTER = 3
 """Consecutive informative samples against the current decision that change it [-]."""
 RECENT = 8
@@ -83,18 +85,21 @@ class LatencyDetector:
         self._x: deque = deque(maxlen=self.d + 1)   # x(k-1), x(k-2), ..., newest first
         self._u: deque = deque(maxlen=2)            # u(k-1), u(k-2): commands sent
         self._model: tuple | None = None            # (Phi, Gd, G) of the previous sample
+        self._clean = False                         # the previous sample was in the cavity
 
     def sent(self, u: np.ndarray) -> None:
         """Record a command as sent (the initial output first, then one per sample)."""
         self._u.appendleft(np.array(u, dtype=float))
 
-    def observe(self, x: np.ndarray, model: tuple) -> Vote | None:
+    def observe(self, x: np.ndarray, model: tuple, clean: bool = True) -> Vote | None:
         """Test the measurement ``x(k)`` and remember it with this sample's ``model``.
 
-        Returns the vote of an informative sample, else None.
+        ``clean``: the sample is inside the cavity (``pi = 0``). Returns the vote of an
+        informative sample (this one and the previous clean), else None.
         """
         vote = None
-        if self._model is not None and len(self._u) == 2 and self._x:
+        if self._model is not None and len(self._u) == 2 and self._x and clean \
+                and self._clean:
             Phi, Gd, G = self._model
             xd = self._x[min(self.d, len(self._x) - 1)]   # constant pre-history
             p1 = Phi @ self._x[0] + Gd @ xd + G @ (self._u[1] - self.u_trim)
@@ -109,12 +114,13 @@ class LatencyDetector:
                     vote = Vote(alpha, 0 if alpha >= 0.5 else 1, BAND < alpha < 1.0 - BAND,
                                 sep, res)
         self._x.appendleft(np.array(x, dtype=float))
-        self._model = model
+        self._model, self._clean = model, bool(clean)
         return vote
 
     def get_state(self) -> dict:
         ser = lambda a: [float(v) for v in np.asarray(a).ravel()]  # noqa: E731
         return {"x": [ser(a) for a in self._x], "u": [ser(a) for a in self._u],
+                "clean": self._clean,
                 "model": None if self._model is None else [ser(a) for a in self._model]}
 
     def set_state(self, st: dict) -> None:
@@ -131,7 +137,7 @@ class LatencyDetector:
         self.reset()
         self._x.extend(x)
         self._u.extend(u)
-        self._model = model
+        self._model, self._clean = model, bool(st["clean"])
 
 
 class LatencyVotes:

@@ -12,7 +12,8 @@
 Per sample the latency-0 law always runs (it keeps its history, reference plan and gains
 current); the command sent is the law of the latency in force: ``command_latency`` when fixed,
 else the detected one. Until the first informative sample (``auto``) the latency-0 command is
-sent moved at most ``PROBE_MAX`` from the last sent command (status ``LATENCY_UNKNOWN``); a
+sent, from the second such sample on moved at most ``PROBE_MAX`` from the last sent command
+(status ``LATENCY_UNKNOWN``); a
 fixed latency that the measurements contradict keeps its law and reports ``LATENCY_MISMATCH``
 with a warning (:attr:`LatencyAwareController.notices`).
 
@@ -52,7 +53,8 @@ CERTIFIES = {"realtime": (0,), "exact": (0,), "augmented": (0, 1),
 LATENCY1_POLYTOPE = "hull"
 """Vertex set of the shipped latency-1 sets (the reachable (pi1, pi3) for k_Rc 0.8..1.2)."""
 PROBE_MAX = float(np.deg2rad(3.0))
-"""Largest change of command per sample while the latency is unknown [rad]."""
+"""Largest change of command per sample while the latency stays unknown after the first
+sample (planing contact can make samples uninformative) [rad]."""
 PROBE_MIN = float(np.deg2rad(0.1))
 """Smallest fin change per sample while the latency is unknown (a dither when the latency-0
 command would not change enough to tell the latencies apart) [rad]."""
@@ -184,8 +186,10 @@ class LatencyAwareController:
             return replace(r0, u=self._u_sent.copy())
         law0 = self.law0
         x = law0._xh[0]
+        pi_raw = self.model.pi_from_states(law0._xh[0], law0._xh[self.settings.delay])
         model = law0.polytope.discrete(law0.polytope.weights(np.asarray(r0.pi, dtype=float)))
-        msg = self.votes.add(self.detector.observe(x, model))
+        clean = pi_raw[0] == 0.0 and pi_raw[1] == 0.0          # inside the cavity
+        msg = self.votes.add(self.detector.observe(x, model, clean))
         ref = law0._ref_k
         ff_next = law0.planner.feed_forward_at(t + self.settings.Ts)
         if self._v is None:                       # k = 0: the initial output acts over [t0, t1)
@@ -208,9 +212,17 @@ class LatencyAwareController:
         return res
 
     def _probe(self, r0: StepResult) -> StepResult:
-        """Latency unknown: the latency-0 command, moved at most PROBE_MAX from the last."""
+        """Latency unknown: the latency-0 command (from the second unknown sample on moved at
+        most PROBE_MAX from the last), with a dither when it would not tell the latencies apart.
+
+        The first command is sent as the latency-0 law computes it: under either latency it is
+        the best measured first move (docs/latency.md: clipping it to 3 deg cost 13 more
+        fallback samples from w0 = 1 m/s under Gauss-Seidel and 4 under Jacobi).
+        """
         prev = self._u_sent
-        u = np.clip(r0.u, prev - PROBE_MAX, prev + PROBE_MAX)
+        u = np.asarray(r0.u, dtype=float)
+        if self._k > 0:
+            u = np.clip(u, prev - PROBE_MAX, prev + PROBE_MAX)
         if float(np.max(np.abs(u - prev))) < PROBE_MIN:
             u = prev + np.array([PROBE_MIN if self._k % 2 == 0 else -PROBE_MIN, 0.0])
         u = np.clip(u, -self.u_max, self.u_max)
@@ -238,7 +250,7 @@ class LatencyAwareController:
                         f"{self.settings.mode!r}): status {int(Status.LATENCY_MISMATCH)} "
                         "LATENCY_MISMATCH until they agree")
             self.notices.append((mismatch, msg))
-        if mismatch and res.status == Status.CERTIFIED:   # certified, but for another loop
+        if mismatch and res.status != Status.BAD_INPUT:
             return replace(res, status=int(Status.LATENCY_MISMATCH),
                            detail=f"latency mismatch; {res.detail}")
         return res

@@ -39,15 +39,16 @@ class Status(IntEnum):
         No sample computed yet (the FMU's outputs between initialisation and the first
         doStep). Command: the trim, saturated.
     ``LATENCY_MISMATCH`` (6)
-        The sample would be certified, but for a command latency the loop does not have (a
+        The measured command latency is not the one the applied design is certified for (a
         fixed ``command_latency`` the measurements contradict, a latency between 0 and 1
-        sample, or a mode that certifies latency 0 only in a one-sample loop); fallback samples
-        keep their own code. Command: the configured design's, uncertified for this loop; a
-        warning names the latencies once per change (docs/latency.md).
+        sample, readings inconsistent between 0 and 1, or a mode that certifies latency 0
+        only in a one-sample loop). Command: the configured design's (its fallback law where
+        it cannot certify the sample), uncertified for this loop; a warning names the
+        latencies once per change (docs/latency.md).
     ``LATENCY_UNKNOWN`` (7)
-        ``command_latency="auto"`` before the first sample that tells the latencies apart:
-        the latency-0 design's command, moved at most ``PROBE_MAX`` from the last command
-        sent (a bounded open-loop move, certified for neither latency).
+        ``command_latency="auto"`` before the first sample that tells the latencies apart
+        (normally only the first): the latency-0 design's command, certified for neither
+        latency; from the second such sample on moved at most ``PROBE_MAX`` per sample.
     """
 
     CERTIFIED = 0

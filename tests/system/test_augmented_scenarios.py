@@ -41,12 +41,13 @@ def test_augmented_scenario_is_certified_end_to_end(name, tmp_path, fmu_dir):
     summary = _orchestrate(REPO / "scenarios" / f"{name}.yaml", out, fmu_dir)
     assert summary["completed"] and summary["stopped"] is None
     m = summary["metrics"]
-    assert m["fallback_count"] == 0 and m["last_contact_time_s"] is None
+    # the first sample: command latency not known yet (status 7, docs/latency.md)
+    assert m["fallbacks_by_status"] == {"7": 1} and m["last_contact_time_s"] is None
     assert m["peak_abs_delta_f_deg"] < 20.0 and m["peak_abs_delta_c_deg"] < 20.0
     c = read_csv(out / "result.csv")
     status = c.column("controller.status")[1:]                 # row 0: t0, before a sample
-    level = c.column("controller.aug_level")[1:]
-    assert np.all(status == 0)
+    level = c.column("controller.aug_level")[2:]               # from the second sample
+    assert status[0] == 7 and np.all(status[1:] == 0)
     assert np.all(level >= 0) and np.all(np.diff(level) >= -1e-9)
     z_ref = 1.0 if "raw" in name else 0.0
     assert abs(c.column("plant.z")[-1] - z_ref) < 2e-3 and abs(c.column("plant.w")[-1]) < 0.01
@@ -68,7 +69,8 @@ def test_step_from_a_tail_slap_needs_the_augmented_sets(tmp_path, fmu_dir):
     level = c.column("controller.aug_level")[1:]
     inside = int(np.argmax(level >= 0))
     assert level[inside] >= 0 and inside < 20           # in the sets within 0.16 s
-    assert np.all(status[inside:] == 0)                 # certified from then on
+    assert status[0] == 7                               # latency not known at the first sample
+    assert np.all(status[max(inside, 1):] == 0)         # certified from then on
     plain = tmp_path / "plain.yaml"
     plain.write_text(shipped.read_text().replace("mode: realtime_augmented", "mode: realtime"))
     summary = _orchestrate(plain, tmp_path / "plain", fmu_dir)

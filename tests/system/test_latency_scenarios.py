@@ -34,7 +34,7 @@ def _orchestrate(name: str, out: Path, fmu_dir: Path) -> tuple[dict, object]:
 
 def _recovery(c, z_ref: float) -> float:
     """Last time [s] with |z - z_ref| above 2 % of the step (2 cm at rest) or |w| > 5 cm/s."""
-    t, z, w = c.column("time"), c.column("plant.z"), c.column("plant.w")
+    t, z, w = c.time, c.column("plant.z"), c.column("plant.w")
     out = np.nonzero((np.abs(z - z_ref) > max(0.02, 0.02 * abs(z_ref))) | (np.abs(w) > 0.05))[0]
     return float(t[out[-1] + 1]) if out.size else 0.0
 
@@ -54,7 +54,7 @@ def test_steps_are_certified_at_either_latency(name, z_ref, by, tmp_path, fmu_di
     if z_ref == 1.0:
         assert summary["metrics"]["settling_time_s"] <= by
     else:                                                      # 5 m: within 0.1 m by 7 s
-        t, z = c.column("time"), c.column("plant.z")
+        t, z = c.time, c.column("plant.z")
         assert np.all(np.abs(z[t >= by] - z_ref) <= 0.1)
     log = (tmp_path / "out" / "controller.log").read_text()
     want = "1 sample(s)" if "jacobi" in name else "0 sample(s)"
@@ -72,6 +72,7 @@ def test_tail_slaps_recover_without_contact(name, by, tmp_path, fmu_dir):
 
 def test_a_wrong_fixed_latency_is_flagged(tmp_path, fmu_dir):
     summary, c = _orchestrate("latency_mismatch", tmp_path / "out", fmu_dir)
-    assert summary["metrics"]["fallbacks_by_status"].get("6", 0) >= 100
+    by_status = summary["metrics"]["fallbacks_by_status"]
+    assert by_status.get("6", 0) >= 0.9 * summary["run"]["steps_done"], by_status
     log = (tmp_path / "out" / "controller.log").read_text()
     assert "WARNING" in log and "LATENCY_MISMATCH" in log and "certified for latency 1" in log

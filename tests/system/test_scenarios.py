@@ -31,6 +31,11 @@ SCENARIOS = ("paper_nominal", "paper_krc08", "paper_krc12", "paper_raw")
 #: Signals: |x - x_ref| <= atol + rtol * max|x_ref| per column; Integer columns (contact,
 #: status) may differ in 0.5 % of the rows (a switching instant one step earlier or later).
 CSV_TOL = Tolerance(rtol=1e-4, atol=1e-9, int_mismatch=0.005)
+#: paper_raw (exact mode, every sample a fallback, open-loop unstable into planing contact) is
+#: sensitive to the last bits of the solver's arithmetic: the unchanged code of 2026-12-15 on
+#: another CPU gives fallback kind 1 instead of 2 at 4 of its 64 rows and pi1 off by 4e-4 of its
+#: range at the stop; the fallback kinds may differ, the trajectory within 1e-3.
+RAW_TOL = Tolerance(rtol=1e-3, atol=1e-9, int_mismatch=0.1)
 STEP = 0.008
 REGENERATE = ("python -m orchestrator.reference scenarios/{name}.yaml --fmu-dir build/fmus "
               "--dest tests/system/reference")
@@ -88,7 +93,8 @@ def test_result_matches_the_reference_csv(run):
     ref = REFERENCE / f"{name}.csv"
     assert ref.is_file(), (f"no reference {ref.relative_to(REPO)}; create it explicitly with "
                            f"`{REGENERATE.format(name=name)}`")
-    problems = compare_csv(out / "result.csv", ref, CSV_TOL, DEFAULT_IGNORE)
+    tol = RAW_TOL if name == "paper_raw" else CSV_TOL
+    problems = compare_csv(out / "result.csv", ref, tol, DEFAULT_IGNORE)
     assert not problems, "\n".join(problems)
 
 
