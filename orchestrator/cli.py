@@ -89,6 +89,26 @@ def _closing_line(report: RunReport) -> str:
             f"results in {report.out_dir}")
 
 
+def segment_lines(summary: dict) -> list[str]:
+    """One console line per manoeuvre segment of ``summary.json`` (indented under the closing
+    line); a null value prints as ``n/a`` followed by its reason when it is the settling time."""
+    lines = []
+    for seg in summary["metrics"].get("segments") or []:
+        reasons = seg.get("null_reasons") or {}
+        settle = _fmt(seg["settling_time_s"], " s")
+        if seg["settling_time_s"] is None and "settling_time_s" in reasons:
+            settle += f" ({reasons['settling_time_s']})"
+        extra = "".join(f", peak |{k[9:-4]}| {_fmt(seg[k], ' deg')}" for k in seg
+                        if k.startswith("peak_abs_") and k.endswith("_deg"))
+        status = seg.get("samples_by_status") or {}
+        by_status = ", ".join(f"{code}: {n}" for code, n in status.items()) or "n/a"
+        lines.append(f"  segment {seg['index'] + 1} at t = {seg['start_time_s']:g} s -> "
+                     f"{seg['target']:g}: settling {settle}, overshoot "
+                     f"{_fmt(seg['overshoot_percent'], ' %')}{extra}; samples by status "
+                     f"{{{by_status}}}")
+    return lines
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (see the module docstring)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -132,6 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.quiet:
             print(f"{report.summary['scenario']}: ended at t = {stop.time:.6g} s by the scenario's "
                   f"{stop.message}; results in {report.out_dir}")
+            print("\n".join(segment_lines(report.summary)))
         return EXIT_OK
     if stop is not None:
         rows = report.summary["run"]["rows_written"]
@@ -140,7 +161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"{report.out_dir}", file=sys.stderr)
         return EXIT_INTERRUPTED if stop.status == "interrupted" else EXIT_SIMULATION
     if not args.quiet:
-        print(_closing_line(report))
+        print("\n".join([_closing_line(report), *segment_lines(report.summary)]))
     return EXIT_OK
 
 

@@ -21,7 +21,8 @@ from .checks import build_plan
 from .errors import OutputExistsError
 from .fmu import open_slaves
 from .master import Master, Observer, RunOutcome
-from .metrics import compute_metrics
+from .metrics import (STEP_RESPONSE_KEYS, compute_metrics, compute_segments, end_reason,
+                      null_reasons, peak_abs_deg, segment_starts)
 from .observers import ProgressBar, RealtimePacer
 from .plan import RunPlan
 from .plots import FIG1, FIG2, make_plots
@@ -165,6 +166,69 @@ def build_summary(plan: RunPlan, outcome: RunOutcome, metrics: dict[str, Any],
     }
 
 
+def _reference_event_rows(plan: RunPlan) -> list[int]:
+    """Steps (= rows of the full-rate recording) of the events that set the reference."""
+    ref = plan.metric_signals.get("reference")
+    if ref is None:
+        return []
+    return [e.step for e in plan.master.events if any(a.ref == ref for a in e.assignments)]
+
+
+def _segment_extras(t: Any, signals: dict[str, Any], seg: dict[str, Any], i0: int,
+                    i_end: int) -> None:
+    """Vehicle numbers of one segment: peak deflections and planing contact."""
+    for role in ("delta_f", "delta_c"):
+        x = signals.get(role)
+        seg[f"peak_abs_{role}_deg"] = peak_abs_deg(None if x is None else x[i0 + 1:i_end + 1])
+        if x is None:
+            seg["null_reasons"][f"peak_abs_{role}_deg"] = f"no {role} signal"
+    c = signals.get("contact")
+    if c is None:
+        seg["contact_samples"] = None
+        seg["last_contact_time_s"] = None
+        seg["null_reasons"]["contact_samples"] = "no contact signal"
+        return
+    window = c[i0:i_end + 1]
+    hits = [i for i in range(len(window)) if window[i] != 0]
+    seg["contact_samples"] = len(hits)
+    seg["last_contact_time_s"] = float(t[i0 + hits[-1]]) if hits else None
+    if not hits:
+        seg["null_reasons"]["last_contact_time_s"] = "never in contact"
+
+
+def compute_run_metrics(plan: RunPlan, outcome: RunOutcome, t: Any,
+                        signals: dict[str, Any]) -> dict[str, Any]:
+    """The ``metrics`` section of ``summary.json``: run-level numbers, ``null_reasons`` (why
+    each null value is null) and ``segments`` (one per change of the reference).
+
+    A run that did not complete (a stop condition, an FMU error, Ctrl-C) has no step-response
+    metrics: settling time and overshoot are null with the reason; the last segment is cut
+    short and says so too.
+    """
+    metrics = compute_metrics(t, signals, plan.settling_band)
+    stop = outcome.stop
+    ended = end_reason(outcome.completed, outcome.final_time,
+                       None if stop is None else stop.message)
+    if ended is not None:
+        for key in STEP_RESPONSE_KEYS:
+            metrics[key] = None
+    y, r = signals.get("depth"), signals.get("reference")
+    starts = segment_starts(len(t), _reference_event_rows(plan), t, y, r)
+    cut = None if ended is None else f"cut short: the run ended at t = {outcome.final_time:.6g} s"
+    segments = compute_segments(t, y, r, signals.get("status"), starts, plan.settling_band, cut)
+    for seg, i0 in zip(segments, starts):
+        i_end = len(t) - 1 if seg is segments[-1] else starts[seg["index"] + 1]
+        _segment_extras(t, signals, seg, i0, i_end)
+    roles = {"settling_time_s": "depth", "overshoot_percent": "depth",
+             "peak_abs_delta_f_deg": "delta_f", "peak_abs_delta_c_deg": "delta_c",
+             "last_contact_time_s": "contact", "solve_time_median_s": "solve_time",
+             "solve_time_p99_s": "solve_time", "fallback_count": "status"}
+    missing = {k: f"no {role} signal" for k, role in roles.items() if role not in signals}
+    metrics["null_reasons"] = null_reasons(metrics, segments, ended, missing)
+    metrics["segments"] = segments
+    return metrics
+
+
 def _write_outputs(out: Path, plan: RunPlan, outcome: RunOutcome, csv_rec: Recorder,
                    metric_rec: Recorder, pacer: RealtimePacer | None, plots: bool
                    ) -> dict[str, Any]:
@@ -172,7 +236,7 @@ def _write_outputs(out: Path, plan: RunPlan, outcome: RunOutcome, csv_rec: Recor
     write_csv(table, out / RESULT_CSV)
     full = metric_rec.table()
     signals = _signals(plan, full)
-    metrics = compute_metrics(full.time, signals, plan.settling_band)
+    metrics = compute_run_metrics(plan, outcome, full.time, signals)
     summary = build_summary(plan, outcome, metrics, pacer, len(table.time))
     (out / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     if plots:
