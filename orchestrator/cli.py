@@ -19,6 +19,7 @@ from pathlib import Path
 
 from .errors import FmuLoadError, OrchestratorError
 from .resolve import FMU_DIR_ENV
+from .probe import missing_binaries, probe
 from .runner import RunOptions, RunReport, prepare, run
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_SIMULATION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -30,7 +31,11 @@ class _ShortNames(logging.Formatter):
     def format(self, record: logging.LogRecord) -> str:
         name = record.name
         short = name.rsplit(".", 1)[-1] if name.startswith("orchestrator.fmu.") else "orchestrator"
-        return f"{record.levelname.lower()}: {short}: {record.getMessage()}"
+        text = record.getMessage()
+        if short != "orchestrator" and "\n" in text.strip():
+            # an FMU's multi-line message (e.g. a traceback) belongs in its log file
+            text = text.strip().splitlines()[0] + f" (more in {short}.log)"
+        return f"{record.levelname.lower()}: {short}: {text}"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -109,6 +114,37 @@ def segment_lines(summary: dict) -> list[str]:
     return lines
 
 
+def _check(args: argparse.Namespace, log: logging.Logger) -> int:
+    """``--check``: the scenario checks, then the probe of the FMUs (:mod:`orchestrator.probe`)."""
+    plan = prepare(args.scenario, args.fmu_dir)
+    for warning in plan.warnings:
+        log.warning("%s", warning)
+    head = (f"{plan.name}: OK ({len(plan.fmus)} instances, {len(plan.master.links)} connections, "
+            f"{plan.master.n_steps} steps of {plan.master.step_size:g} s)")
+    unprobed = missing_binaries(plan)
+    if unprobed:
+        print(f"{head}; probe skipped: no binary for this platform in the FMU of "
+              f"{', '.join(unprobed)}")
+        return EXIT_OK
+    found = probe(plan)
+    if found.load_error is not None:
+        print(f"error: {found.load_error} (FMU messages in {found.log_dir})", file=sys.stderr)
+        return EXIT_SIMULATION
+    if found.refused:
+        stop = found.stop
+        assert stop is not None
+        print(f"error: scenario {args.scenario}: {stop.instance} refuses it at t = "
+              f"{stop.time:g} s (in {stop.phase}, {stop.function or 'no call'}): "
+              f"{found.reason()}; the run would stop there. The FMUs' messages: "
+              f"{found.log_dir}", file=sys.stderr)
+        return EXIT_INPUT
+    note = ""
+    if found.stop is not None:
+        note = f"; note: the run would end at t0 by its {found.stop.message}"
+    print(f"{head}; probe: initialised and did the first step{note}")
+    return EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (see the module docstring)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -120,12 +156,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     log = logging.getLogger("orchestrator")
     try:
         if args.check:
-            plan = prepare(args.scenario, args.fmu_dir)
-            for warning in plan.warnings:
-                log.warning("%s", warning)
-            print(f"{plan.name}: OK ({len(plan.fmus)} instances, {len(plan.master.links)} "
-                  f"connections, {plan.master.n_steps} steps of {plan.master.step_size:g} s)")
-            return EXIT_OK
+            return _check(args, log)
         options = RunOptions(
             scenario=args.scenario, out=args.out, force=args.force, realtime=args.realtime,
             progress=not args.quiet and sys.stderr.isatty(), fmu_dir=args.fmu_dir,

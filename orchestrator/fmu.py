@@ -20,6 +20,7 @@ next garbage collection).
 from __future__ import annotations
 
 import contextlib
+import io
 import logging
 import shutil
 import tempfile
@@ -182,6 +183,39 @@ class FmpySlave(Slave):
             self._fmu.freeInstance()
 
 
+class FmuStderr(io.TextIOBase):
+    """Stands in for ``sys.stderr`` while FMUs run in this interpreter.
+
+    pythonfmu FMUs are Python code in the host's interpreter; what they print to ``sys.stderr``
+    (our FMUs print every error message with its traceback there, for hosts that switch FMU
+    logging off) would land on the console in the middle of the orchestrator's output. Each
+    line goes to the logger ``orchestrator.fmu.stderr`` at INFO instead: into the run's
+    ``orchestrator.log``, not onto the console (the FMU's own log messages carry the same text
+    to ``<instance>.log``, and the console gets the orchestrator's one-line summary).
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._log = logging.getLogger("orchestrator.fmu.stderr")
+        self._pending = ""
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        self._pending += text
+        *lines, self._pending = self._pending.split("\n")
+        for line in lines:
+            if line.strip():
+                self._log.info("%s", line)
+        return len(text)
+
+    def flush(self) -> None:
+        if self._pending.strip():
+            self._log.info("%s", self._pending)
+        self._pending = ""
+
+
 @contextlib.contextmanager
 def open_slaves(fmus: Sequence[FmuInfo]) -> Iterator[dict[str, FmpySlave]]:
     """Extract each FMU file once, instantiate every instance, free all on exit.
@@ -204,6 +238,7 @@ def open_slaves(fmus: Sequence[FmuInfo]) -> Iterator[dict[str, FmpySlave]]:
     tmp = Path(tempfile.mkdtemp(prefix="orchestrator-"))
     slaves: dict[str, FmpySlave] = {}
     log = logging.getLogger("orchestrator.fmu")
+    captured = FmuStderr()
     try:
         unzipped: dict[str, Path] = {}
         for info in fmus:
@@ -215,17 +250,22 @@ def open_slaves(fmus: Sequence[FmuInfo]) -> Iterator[dict[str, FmpySlave]]:
                     raise FmuLoadError(f"{info.instance}: cannot extract {info.path}: {exc}") \
                         from None
                 unzipped[info.path] = target
-            slaves[info.instance] = FmpySlave(info, unzipped[info.path])
+            with contextlib.redirect_stderr(captured):
+                slaves[info.instance] = FmpySlave(info, unzipped[info.path])
             log.info("instantiated %s from %s", info.instance, info.path)
-        yield slaves
+        with contextlib.redirect_stderr(captured):
+            yield slaves
     finally:
+        captured.flush()
         fatal = {i.path for i in fmus if i.instance in slaves and slaves[i.instance].fatal}
         for info in fmus:
             if info.path in fatal and info.instance in slaves:
                 slaves[info.instance].fatal = True   # FMI: no call to any instance of that FMU
-        for name, slave in slaves.items():
-            try:
-                slave.free()
-            except Exception as exc:  # noqa: BLE001 - freeing must go on for the others
-                log.warning("fmi2FreeInstance of %s failed: %s", name, exc)
+        with contextlib.redirect_stderr(captured):
+            for name, slave in slaves.items():
+                try:
+                    slave.free()
+                except Exception as exc:  # noqa: BLE001 - freeing must go on for the others
+                    log.warning("fmi2FreeInstance of %s failed: %s", name, exc)
+        captured.flush()
         shutil.rmtree(tmp, ignore_errors=True)

@@ -247,12 +247,13 @@ class Master:
                                 cond.describe(float(value)))
         return None
 
-    def _loop(self) -> tuple[int, StopInfo | None]:
+    def _loop(self, max_steps: int | None = None) -> tuple[int, StopInfo | None]:
         cfg = self.config
         events = list(cfg.events)
         self._stop_sampler = self.sampler([c.ref for c in cfg.stop_when])
         watched = np.zeros(len(cfg.stop_when))
-        for k in range(cfg.n_steps):
+        limit = cfg.n_steps if max_steps is None else min(max_steps, cfg.n_steps)
+        for k in range(limit):
             self._k, self._now = k, cfg.time_at(k)
             t = self._now
             while events and events[0].step <= k:
@@ -275,12 +276,22 @@ class Master:
                     return k, StopInfo(t, name, "discard", "fmi2DoStep", "step",
                                        f"{name} discarded the step [{t:.6g}, {t + h:.6g}) s"
                                        + (f" ({said})" if said else ""))
+        if limit < cfg.n_steps:
+            self._k, self._now = limit, cfg.time_at(limit)
+            return limit, None
         self._k, self._now = cfg.n_steps, cfg.time_at(cfg.n_steps)
         self._sample(cfg.n_steps)
         return cfg.n_steps, None
 
-    def run(self) -> RunOutcome:
+    def run(self, max_steps: int | None = None) -> RunOutcome:
         """Initialise, step to the stop time (or the first failure), terminate.
+
+        Parameters
+        ----------
+        max_steps : int or None
+            Stop after this many base steps (``--check``'s probe does one); the experiment is
+            still set up with the scenario's stop time. The outcome is then not completed and
+            has no ``stop``; the point after the last step is not sampled.
 
         Returns
         -------
@@ -296,7 +307,7 @@ class Master:
                 obs.on_start(self)
             phase = "step"
             loop_start = _time.perf_counter()
-            done, stop = self._loop()
+            done, stop = self._loop(max_steps)
         except FmuCallError as exc:
             if exc.instance in self.slaves:
                 self.slaves[exc.instance].state = SlaveState.FAILED

@@ -231,3 +231,54 @@ def test_reference_regeneration_is_explicit_and_reproducible(fmu_dir, tmp_path):
     assert (dest / "tiny.csv").is_file() and (dest / "tiny.summary.json").is_file()
     assert orchestrate(scen, "--quiet", "--no-plots", cwd=tmp_path).returncode == 0
     assert compare_csv(tmp_path / "results/tiny/result.csv", dest / "tiny.csv") == []
+
+
+@pytest.mark.parametrize("extra, said", [(", discard_at: 0.0", "discarding the step at t=0.0"),
+                                         (", fail_at: 0.0", "Fatal py exception")])
+def test_check_probes_the_fmus_and_reports_a_refusal_at_t0(fmu_dir, tmp_path, extra, said):
+    scen = write(tmp_path, fmu_dir=fmu_dir, plant_extra=extra)
+    proc = orchestrate(scen, "--check", cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr and proc.stdout == ""
+    (line,) = proc.stderr.strip().splitlines()                  # one clear line
+    assert line.startswith(f"error: scenario {scen}: plant refuses it at t = 0 s (in step, "
+                           "fmi2DoStep): ")
+    assert said in line
+    log_dir = Path(line.rsplit("The FMUs' messages: ", 1)[1])
+    try:
+        assert (log_dir / "plant.log").is_file() and (log_dir / "controller.log").is_file()
+    finally:
+        import shutil
+        shutil.rmtree(log_dir, ignore_errors=True)
+    assert not (tmp_path / "results").exists()                 # nothing written by --check
+
+
+def test_check_passes_what_only_fails_later_and_leaves_nothing_behind(fmu_dir, tmp_path):
+    scen = write(tmp_path, fmu_dir=fmu_dir, plant_extra=", fail_at: 0.5")
+    before = set(Path(os.environ.get("TMPDIR", "/tmp")).glob("orchestrator-check-tiny-*"))
+    proc = orchestrate(scen, "--check", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "tiny: OK (2 instances, 2 connections, 100 steps of 0.01 s); probe: initialised and " \
+           "did the first step" in proc.stdout
+    after = set(Path(os.environ.get("TMPDIR", "/tmp")).glob("orchestrator-check-tiny-*"))
+    assert after == before                                     # the probe's folder is removed
+    assert orchestrate(scen, "--quiet", "--no-plots", cwd=tmp_path).returncode == 3  # at 0.5 s
+
+
+def test_every_reference_change_is_a_segment_of_the_summary(fmu_dir, tmp_path):
+    events = ("    - {time: 1.0, set: {controller.z_ref: 0.0}}\n"
+              "    - {time: 2.0, set: {controller.z_ref: 3.0}}")
+    proc = orchestrate(write(tmp_path, fmu_dir=fmu_dir, stop=3.0, more_events=events),
+                       "--no-plots", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((tmp_path / "results/tiny/summary.json").read_text())
+    segs = summary["metrics"]["segments"]
+    assert [s["start_time_s"] for s in segs] == pytest.approx([0.0, 1.0, 2.0])
+    assert [s["target"] for s in segs] == [1.0, 0.0, 3.0]
+    # every manoeuvre of the P loop: e_k = 0.9^k e_0, inside 2 % from k = 38
+    assert [s["settling_time_s"] for s in segs] == pytest.approx([0.38, 0.38, 0.38])
+    assert [s["samples_by_status"] for s in segs] == [{"0": 100}] * 3
+    assert summary["metrics"]["settling_time_s"] == pytest.approx(0.38)   # the last one
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("  segment ")]
+    assert lines[1].startswith("  segment 2 at t = 1 s -> 0: settling 0.38 s, overshoot 0 %")
+    assert len(lines) == 3

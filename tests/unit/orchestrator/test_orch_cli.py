@@ -90,3 +90,9 @@ def test_orchestrator_never_imports_the_cores_or_pythonfmu():
             names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
                      [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
             assert not {n.split(".")[0] for n in names} & banned, path.name
+
+
+def test_check_skips_the_probe_of_an_fmu_without_a_binary_for_this_platform(scenario, capsys):
+    assert main([str(scenario), "--check"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert out.strip().endswith("; probe skipped: no binary for this platform in the FMU of a")
