@@ -25,7 +25,8 @@ from typing import TYPE_CHECKING, Any
 from .errors import Problem, ScenarioError
 from .plan import (STEP_TOL, Assignment, FmuInfo, Link, MasterConfig, RunPlan, StopWhen, TimedEvent,
                    Value, VarRef, convert_value, steps_of)
-from .schema import METRIC_SIGNALS, Scenario, suggest
+from .reports import report_class
+from .schema import Scenario, report_problems, suggest
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription, ModelVariable
@@ -34,19 +35,8 @@ if TYPE_CHECKING:
 DEFAULT_STEP = 0.008
 _TYPES = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
           "String": "String"}
-#: Default lookup of the metrics signals: role -> (variable name, causality).
-METRIC_DEFAULTS = {
-    "depth": ("z", "output"), "reference": ("z_ref", "input"),
-    "reference_applied": ("z_ref_applied", "output"), "w": ("w", "output"),
-    "theta": ("theta", "output"), "q": ("q", "output"), "delta_f": ("delta_f", "output"),
-    "delta_c": ("delta_c", "output"), "planing_force": ("F_p", "output"),
-    "contact": ("contact", "output"), "solve_time": ("solve_time", "output"),
-    "status": ("status", "output"),
-}
-
-
 _SECTIONS = ("system.instances", "system.connections", "system.coupling", "run.start_time",
-             "run.stop_time", "run.step_size", "run.events", "run.record", "metrics")
+             "run.stop_time", "run.step_size", "run.events", "run.record", "metrics", "report")
 
 
 def _rank(problem: Problem) -> int:
@@ -352,8 +342,13 @@ def _check_signals(c: _Checker, connected: dict[str, int]) -> tuple[list[VarRef]
             else:
                 record.append(found[1])
     metrics: dict[str, VarRef] = {}
-    for role in METRIC_SIGNALS:
-        given = getattr(c.scenario.metrics, role)
+    problems, given_roles, _ = report_problems(c.scenario)
+    c.problems.extend(problems)
+    if problems:
+        return record, metrics
+    report = report_class(c.scenario.report_name)
+    for role in report.roles:
+        given = given_roles.get(role)
         if given is not None:
             found = c.lookup(f"metrics.{role}", given)
             if found is not None and found[1].type == "String":
@@ -361,7 +356,9 @@ def _check_signals(c: _Checker, connected: dict[str, int]) -> tuple[list[VarRef]
             elif found is not None:
                 metrics[role] = found[1]
             continue
-        name, causality = METRIC_DEFAULTS[role]
+        if role not in report.defaults:
+            continue
+        name, causality = report.defaults[role]
         for inst, table in c.vars.items():
             var = (table or {}).get(name)
             if var is not None and var.causality == causality and var.type != "String":
@@ -422,6 +419,9 @@ def build_plan(scenario: Scenario, source: str, paths: dict[str, Path],
     return RunPlan(
         name=scenario.name or "scenario", source=source, fmus=fmus, master=config,
         record=tuple(record), decimation=scenario.run.record.decimation, metric_signals=metrics,
-        settling_band=scenario.metrics.settling_band,
-        deflection_limit_deg=scenario.metrics.deflection_limit_deg, output=scenario.run.output,
+        settling_band=scenario.metrics.settling_band, report=scenario.report_name,
+        report_options=report_problems(scenario)[2], output=scenario.run.output,
+        parameter_starts={f"{inst}.{v.name}": str(v.start) for inst, md in mds.items()
+                          if md is not None for v in md.modelVariables
+                          if v.causality == "parameter" and v.start is not None},
         warnings=tuple(c.warnings))

@@ -20,6 +20,7 @@ from pathlib import Path
 from .errors import FmuLoadError, OrchestratorError
 from .resolve import FMU_DIR_ENV
 from .probe import missing_binaries, probe
+from .reports import load_report
 from .runner import RunOptions, RunReport, prepare, run
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_SIMULATION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -86,11 +87,9 @@ def _closing_line(report: RunReport) -> str:
     s = report.summary
     m = s["metrics"]
     rtf = s["timing"]["real_time_factor"]
+    text = load_report(s["report"]).closing_text(m)
     return (f"{s['scenario']}: {s['final_time_s']:g} s simulated in "
-            f"{s['timing']['wall_time_s']:.1f} s (RTF {_fmt(rtf)}); settling "
-            f"{_fmt(m['settling_time_s'], ' s')}, overshoot {_fmt(m['overshoot_percent'], ' %')}, "
-            f"peak |delta_f| {_fmt(m['peak_abs_delta_f_deg'], ' deg')}, |delta_c| "
-            f"{_fmt(m['peak_abs_delta_c_deg'], ' deg')}, fallbacks {m['fallback_count']}; "
+            f"{s['timing']['wall_time_s']:.1f} s (RTF {_fmt(rtf)}); {text}; "
             f"results in {report.out_dir}")
 
 

@@ -1,5 +1,9 @@
 """Step-response and controller metrics for ``summary.json`` (pure numpy functions).
 
+The core's metrics know four generic roles: the tracked ``output``, its ``reference``, the
+controller ``status`` and ``solve_time``; a report plug-in (:mod:`orchestrator.reports`) adds
+its own numbers (the vehicle's deflections and planing contact).
+
 Definitions (t, y, r sampled at every communication point; an event at t_e shows in the row t_e):
 
 - reference change: the first sample i_c from which the reference keeps its final value r_f
@@ -9,8 +13,8 @@ Definitions (t, y, r sampled at every communication point; an event at t_e shows
 - settling time: t_s - t_c, t_s the first sample after which |y - r_f| <= band |delta| holds to the
   end; None when |y - r_f| is outside the band at the last sample (not settled) or delta = 0;
 - overshoot [%]: 100 max(0, max_{t >= t_c} sign(delta) (y - r_f)) / |delta|;
-- peak |delta| [deg]: max |x| * 180 / pi;
-- last planing contact: the last t with contact != 0, None if never;
+- peak |x| [deg]: max |x| * 180 / pi (for a report's angle signals);
+- last nonzero time: the last t with x != 0 (e.g. a contact flag), None if never;
 - solve times: median and 99th percentile of the per-step values (the row at t0, before any
   step, is excluded), fallbacks: number of steps with status != 0.
 
@@ -125,34 +129,28 @@ def _finite(x: float | None) -> float | None:
     return x if x is None or math.isfinite(x) else None
 
 
-METRIC_KEYS = ("settling_time_s", "settling_band", "overshoot_percent", "peak_abs_delta_f_deg",
-               "peak_abs_delta_c_deg", "last_contact_time_s", "solve_time_median_s",
-               "solve_time_p99_s", "fallback_count", "fallbacks_by_status")
-"""Keys of :func:`compute_metrics` (the ``metrics`` section of ``summary.json``), in order."""
-
-
-def compute_metrics(t: np.ndarray, signals: dict[str, np.ndarray],
-                    band: float = 0.02) -> dict[str, object]:
-    """All summary metrics from full-rate signals.
+def core_metrics(t: np.ndarray, signals: dict[str, np.ndarray],
+                 band: float = 0.02) -> dict[str, object]:
+    """The generic run-level metrics from full-rate signals by core role.
 
     Parameters
     ----------
     t : numpy.ndarray
         Time [s], shape (n,).
     signals : dict of str to numpy.ndarray
-        Role (``depth``, ``reference``, ``delta_f``, ``delta_c``, ``contact``, ``solve_time``,
-        ``status``) -> values, shape (n,); missing roles give None metrics.
+        Core role (``output``, ``reference``, ``status``, ``solve_time``) -> values, shape
+        (n,); a missing role gives None metrics.
     band : float
         Settling band as a fraction of the reference change.
 
     Returns
     -------
     dict
-        JSON-ready: ``settling_time_s``, ``overshoot_percent``, ``peak_abs_delta_f_deg``,
-        ``peak_abs_delta_c_deg``, ``last_contact_time_s``, ``solve_time_median_s``,
-        ``solve_time_p99_s``, ``fallback_count``, ``fallbacks_by_status``, ``settling_band``.
+        JSON-ready: ``settling_time_s``, ``settling_band``, ``overshoot_percent``,
+        ``solve_time_median_s``, ``solve_time_p99_s``, ``fallback_count`` (steps with
+        status != 0), ``fallbacks_by_status``.
     """
-    y = signals.get("depth")
+    y = signals.get("output")
     r = signals.get("reference")
     has_y = y is not None and len(t) > 0
     median, p99 = solve_time_stats(signals.get("solve_time"))
@@ -161,14 +159,24 @@ def compute_metrics(t: np.ndarray, signals: dict[str, np.ndarray],
         "settling_time_s": _finite(settling_time(t, y, r, band)) if has_y else None,
         "settling_band": band,
         "overshoot_percent": _finite(overshoot_percent(t, y, r)) if has_y else None,
-        "peak_abs_delta_f_deg": _finite(peak_abs_deg(signals.get("delta_f"))),
-        "peak_abs_delta_c_deg": _finite(peak_abs_deg(signals.get("delta_c"))),
-        "last_contact_time_s": last_nonzero_time(t, signals.get("contact")),
         "solve_time_median_s": _finite(median),
         "solve_time_p99_s": _finite(p99),
         "fallback_count": fallbacks,
         "fallbacks_by_status": by_status,
     }
+
+
+def __getattr__(name: str) -> object:
+    """``METRIC_KEYS`` and ``compute_metrics`` moved to the vehicle report
+    (:mod:`orchestrator.reports.supercav`: ``METRIC_KEYS``, ``vehicle_metrics``); kept here
+    under their old names for code written before reports existed."""
+    if name == "METRIC_KEYS":
+        from .reports.supercav import METRIC_KEYS
+        return METRIC_KEYS
+    if name == "compute_metrics":
+        from .reports.supercav import vehicle_metrics
+        return vehicle_metrics
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # --- per-manoeuvre segments and the outcome of the run -------------------------------------
@@ -310,7 +318,8 @@ def null_reasons(metrics: dict[str, object], segments: list[dict[str, object]],
     ended_early : str or None
         Why the run ended early.
     missing : dict of str to str
-        Metric key -> reason for metrics whose signal is absent (e.g. "no status signal").
+        Metric key -> the report's reason for a null value (its signal is absent, e.g.
+        "no status signal", or the report knows why, e.g. "never in contact").
     """
     out: dict[str, str] = {}
     last = segments[-1]["null_reasons"] if segments else {}
@@ -325,8 +334,6 @@ def null_reasons(metrics: dict[str, object], segments: list[dict[str, object]],
             out[key] = str(last[key])
         elif key in STEP_RESPONSE_KEYS and not segments:
             out[key] = "no reference change"
-        elif key == "last_contact_time_s":
-            out[key] = "never in contact"
         else:
             out[key] = "no value"
     return out

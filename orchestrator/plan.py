@@ -234,11 +234,17 @@ class RunPlan:
     decimation : int
         Write every n-th communication point.
     metric_signals : dict of str to VarRef
-        Role (``depth``, ``delta_f``, ...) to signal, for the summary and the plots.
+        Role of the report (``depth``, ``delta_f``, ... for ``supercav``; ``output``,
+        ``reference``, ... for ``generic``) to signal, for the summary and the plots.
     settling_band : float
         Fraction of the final reference change.
-    deflection_limit_deg : float
-        Plotted deflection limit [deg].
+    report : str
+        Report plug-in (:mod:`orchestrator.reports`).
+    report_options : dict
+        The report's own options from the ``metrics`` section (e.g. a deflection limit).
+    parameter_starts : dict of str to str
+        ``instance.parameter`` -> its start value in the modelDescription (as written there),
+        for reports that name a configuration the scenario leaves at its default.
     output : str or None
         ``run.output`` of the scenario.
     warnings : tuple of str
@@ -253,6 +259,8 @@ class RunPlan:
     decimation: int = 1
     metric_signals: dict[str, VarRef] = field(default_factory=dict)
     settling_band: float = 0.02
-    deflection_limit_deg: float = 20.0
+    report: str = "supercav"
+    report_options: dict[str, Any] = field(default_factory=dict)
+    parameter_starts: dict[str, str] = field(default_factory=dict)
     output: str | None = None
     warnings: tuple[str, ...] = ()

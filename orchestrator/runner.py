@@ -16,17 +16,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from . import __version__
 from .checks import build_plan
 from .errors import OutputExistsError
 from .fmu import open_slaves
 from .master import Master, Observer, RunOutcome
-from .metrics import (STEP_RESPONSE_KEYS, compute_metrics, compute_segments, end_reason,
-                      null_reasons, peak_abs_deg, segment_starts)
+from .metrics import (STEP_RESPONSE_KEYS, compute_segments, core_metrics, end_reason,
+                      null_reasons, segment_starts)
 from .observers import ProgressBar, RealtimePacer
-from .plan import RunPlan
-from .plots import FIG1, FIG2, make_plots
+from .plan import RunPlan, VarRef
 from .recorder import Recorder, Table, write_csv
+from .reports import load_report, report_class
 from .resolve import override_dir, read_descriptions
 from .schema import load_scenario
 
@@ -82,8 +84,8 @@ def prepare(scenario: str | Path, fmu_dir: str | Path | None = None) -> RunPlan:
 
 def output_files(plan: RunPlan) -> list[str]:
     """Names of the files a run writes into its output folder."""
-    return [RESULT_CSV, SUMMARY_JSON, FIG1, FIG2, RUN_LOG, *(f"{f.instance}.log"
-                                                             for f in plan.fmus)]
+    return [RESULT_CSV, SUMMARY_JSON, *report_class(plan.report).files, RUN_LOG,
+            *(f"{f.instance}.log" for f in plan.fmus)]
 
 
 def claim_output(out: Path, plan: RunPlan, force: bool) -> None:
@@ -143,7 +145,7 @@ def build_summary(plan: RunPlan, outcome: RunOutcome, metrics: dict[str, Any],
     rtf = simulated / outcome.wall_time if outcome.wall_time > 0 else None
     stop = outcome.stop
     return {
-        "scenario": plan.name, "scenario_file": plan.source,
+        "scenario": plan.name, "scenario_file": plan.source, "report": plan.report,
         "completed": outcome.completed,
         "final_time_s": outcome.final_time,
         "stopped": None if stop is None else {
@@ -166,67 +168,84 @@ def build_summary(plan: RunPlan, outcome: RunOutcome, metrics: dict[str, Any],
     }
 
 
-def _reference_event_rows(plan: RunPlan) -> list[int]:
+def _reference_event_rows(plan: RunPlan, role: str) -> list[int]:
     """Steps (= rows of the full-rate recording) of the events that set the reference."""
-    ref = plan.metric_signals.get("reference")
+    ref = plan.metric_signals.get(role)
     if ref is None:
         return []
     return [e.step for e in plan.master.events if any(a.ref == ref for a in e.assignments)]
 
 
-def _segment_extras(t: Any, signals: dict[str, Any], seg: dict[str, Any], i0: int,
-                    i_end: int) -> None:
-    """Vehicle numbers of one segment: peak deflections and planing contact."""
-    for role in ("delta_f", "delta_c"):
-        x = signals.get(role)
-        seg[f"peak_abs_{role}_deg"] = peak_abs_deg(None if x is None else x[i0 + 1:i_end + 1])
-        if x is None:
-            seg["null_reasons"][f"peak_abs_{role}_deg"] = f"no {role} signal"
-    c = signals.get("contact")
-    if c is None:
-        seg["contact_samples"] = None
-        seg["last_contact_time_s"] = None
-        seg["null_reasons"]["contact_samples"] = "no contact signal"
-        return
-    window = c[i0:i_end + 1]
-    hits = [i for i in range(len(window)) if window[i] != 0]
-    seg["contact_samples"] = len(hits)
-    seg["last_contact_time_s"] = float(t[i0 + hits[-1]]) if hits else None
-    if not hits:
-        seg["null_reasons"]["last_contact_time_s"] = "never in contact"
-
-
 def compute_run_metrics(plan: RunPlan, outcome: RunOutcome, t: Any,
                         signals: dict[str, Any]) -> dict[str, Any]:
-    """The ``metrics`` section of ``summary.json``: run-level numbers, ``null_reasons`` (why
-    each null value is null) and ``segments`` (one per change of the reference).
+    """The ``metrics`` section of ``summary.json``: the run-level numbers (the core's and the
+    report's), ``null_reasons`` (why each null value is null) and ``segments`` (one per change
+    of the reference).
 
     A run that did not complete (a stop condition, an FMU error, Ctrl-C) has no step-response
     metrics: settling time and overshoot are null with the reason; the last segment is cut
     short and says so too.
     """
-    metrics = compute_metrics(t, signals, plan.settling_band)
+    report = load_report(plan.report, plan.report_options)
+    core = report.core_signals(signals)
+    metrics, missing = report.run_metrics(t, signals, core_metrics(t, core, plan.settling_band))
     stop = outcome.stop
     ended = end_reason(outcome.completed, outcome.final_time,
                        None if stop is None else stop.message)
     if ended is not None:
         for key in STEP_RESPONSE_KEYS:
             metrics[key] = None
-    y, r = signals.get("depth"), signals.get("reference")
-    starts = segment_starts(len(t), _reference_event_rows(plan), t, y, r)
+    y, r = core.get("output"), core.get("reference")
+    starts = segment_starts(len(t), _reference_event_rows(plan, report.role("reference")),
+                            t, y, r)
     cut = None if ended is None else f"cut short: the run ended at t = {outcome.final_time:.6g} s"
-    segments = compute_segments(t, y, r, signals.get("status"), starts, plan.settling_band, cut)
-    for seg, i0 in zip(segments, starts):
-        i_end = len(t) - 1 if seg is segments[-1] else starts[seg["index"] + 1]
-        _segment_extras(t, signals, seg, i0, i_end)
-    roles = {"settling_time_s": "depth", "overshoot_percent": "depth",
-             "peak_abs_delta_f_deg": "delta_f", "peak_abs_delta_c_deg": "delta_c",
-             "last_contact_time_s": "contact", "solve_time_median_s": "solve_time",
-             "solve_time_p99_s": "solve_time", "fallback_count": "status"}
-    missing = {k: f"no {role} signal" for k, role in roles.items() if role not in signals}
+    segments = compute_segments(t, y, r, core.get("status"), starts, plan.settling_band, cut)
+    bounds = [s for s in starts if s < len(t)] + [len(t) - 1]
+    for seg in segments:
+        i0, i_end = bounds[seg["index"]], bounds[seg["index"] + 1]
+        report.segment_metrics(t, signals, seg, i0, i_end)
     metrics["null_reasons"] = null_reasons(metrics, segments, ended, missing)
     metrics["segments"] = segments
     return metrics
+
+
+def applied_targets(plan: RunPlan) -> dict[str, VarRef]:
+    """Role -> the input its signal drives (the first connection from it), to record what
+    the receiving FMU applied."""
+    out = {}
+    for role, ref in plan.metric_signals.items():
+        link = next((lk for lk in plan.master.links if lk.source == ref), None)
+        if link is not None:
+            out[role] = link.target
+    return out
+
+
+def applied_inputs(plan: RunPlan, full: Table) -> dict[str, Any]:
+    """Role -> the receiving input's values where they differ from the role's own signal
+    (Jacobi coupling: the plant applies the command of the step before). The row at t_k of
+    a connected input holds what it was given for [t_{k-1}, t_k)."""
+    out = {}
+    for role, target in applied_targets(plan).items():
+        values = full.get(target.key)
+        source = full.get(plan.metric_signals[role].key)
+        if values is not None and source is not None and len(values) > 1 and \
+                np.max(np.abs(values[1:] - source[1:])) > 0.0:
+            out[role] = values
+    return out
+
+
+def plot_context(plan: RunPlan, outcome: RunOutcome, summary: dict[str, Any]) -> dict[str, Any]:
+    """What a report's figures show besides the signals: titles, stop time, segments."""
+    cfg = plan.master
+    parameters: dict[str, Any] = dict(plan.parameter_starts)
+    parameters.update({a.ref.key: a.value for a in (*cfg.pre_init, *cfg.init)})
+    return {
+        "title": plan.name, "scheme": cfg.scheme, "parameters": parameters,
+        "signal_keys": {role: ref.key for role, ref in plan.metric_signals.items()},
+        "stop_time": None if outcome.completed else outcome.final_time,
+        "stop_reason": None if outcome.stop is None else outcome.stop.message,
+        "segment_times": [s["start_time_s"] for s in summary["metrics"]["segments"]],
+    }
 
 
 def _write_outputs(out: Path, plan: RunPlan, outcome: RunOutcome, csv_rec: Recorder,
@@ -241,8 +260,10 @@ def _write_outputs(out: Path, plan: RunPlan, outcome: RunOutcome, csv_rec: Recor
     (out / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     if plots:
         try:
-            make_plots(full.time, signals, out, plan.name, plan.deflection_limit_deg,
-                       None if outcome.completed else outcome.final_time)
+            context = plot_context(plan, outcome, summary)
+            context["applied"] = applied_inputs(plan, full)
+            load_report(plan.report, plan.report_options).plots(full.time, signals, out,
+                                                                 context)
         except Exception as exc:  # noqa: BLE001 - a plot must never cost the results
             log.warning("plots not written: %s: %s", type(exc).__name__, exc)
     return summary
@@ -274,7 +295,9 @@ def run(options: RunOptions) -> RunReport:
     out.mkdir(parents=True, exist_ok=True)
     cfg = plan.master
     csv_rec = Recorder(plan.record, cfg.n_steps, plan.decimation)
-    metric_rec = Recorder(tuple(dict.fromkeys(plan.metric_signals.values())), cfg.n_steps, 1)
+    metric_rec = Recorder(tuple(dict.fromkeys([*plan.metric_signals.values(),
+                                               *applied_targets(plan).values()])),
+                          cfg.n_steps, 1)
     pacer = RealtimePacer() if options.realtime else None
     observers: list[Observer] = [csv_rec, metric_rec]
     if options.progress:

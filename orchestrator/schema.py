@@ -155,28 +155,25 @@ class RunSpec(_Section):
 
 
 class MetricsSpec(_Section):
-    """Which signals the summary and the plots use; each ``instance.variable``.
+    """Which signals the summary and the plots use, and the report's options.
 
-    A signal left out is looked up by variable name (``z``, ``z_ref``, ``delta_f``, ...) in the
-    instances, in order: outputs for everything but ``reference`` (an input named ``z_ref``).
+    The core's keys are ``settling_band`` and the report's signal roles, each
+    ``instance.variable`` (the ``generic`` report: ``output``, ``reference``, ``status``,
+    ``solve_time``; the ``supercav`` report: ``depth``, ``reference``, ``delta_f``, ...). A role
+    left out is looked up by the report's default variable name. Any other key is an option
+    of the report (e.g. ``deflection_limit_deg``); the report named in the scenario checks
+    them (:func:`report_problems`).
     """
 
-    depth: str | None = None
-    reference: str | None = None
-    reference_applied: str | None = None
-    w: str | None = None
-    theta: str | None = None
-    q: str | None = None
-    delta_f: str | None = None
-    delta_c: str | None = None
-    planing_force: str | None = None
-    contact: str | None = None
-    solve_time: str | None = None
-    status: str | None = None
+    model_config = ConfigDict(extra="allow", frozen=True)
+
     settling_band: Annotated[float, Field(strict=True, gt=0.0, lt=1.0)] = 0.02
-    """Settling band as a fraction of the final reference change."""
-    deflection_limit_deg: Annotated[float, Field(strict=True, gt=0.0)] = 20.0
-    """Drawn as +-limit lines on the deflection plots [deg]."""
+    """Settling band as a fraction of the reference change."""
+
+    @property
+    def entries(self) -> dict[str, Any]:
+        """The keys of the section other than ``settling_band`` (roles and options)."""
+        return dict(self.model_extra or {})
 
 
 class Scenario(_Section):
@@ -188,11 +185,57 @@ class Scenario(_Section):
     system: SystemSpec
     run: RunSpec
     metrics: MetricsSpec = MetricsSpec()
+    report: str | None = None
+    """Report plug-in (:mod:`orchestrator.reports`): ``supercav`` (default), ``generic`` or
+    ``module:Class``."""
+
+    @property
+    def report_name(self) -> str:
+        """``report``, or the default report when the file names none."""
+        from .reports import DEFAULT_REPORT
+        return self.report or DEFAULT_REPORT
 
 
-#: Signals of the metrics section, in plot order.
-METRIC_SIGNALS = ("depth", "reference", "reference_applied", "w", "theta", "q", "delta_f",
-                  "delta_c", "planing_force", "contact", "solve_time", "status")
+def report_problems(scenario: Scenario) -> tuple[list[Problem], dict[str, str], dict[str, Any]]:
+    """Check ``report`` and the ``metrics`` entries against the named report.
+
+    Returns
+    -------
+    problems : list of Problem
+    roles : dict of str to str
+        Role -> ``instance.variable`` as written in the file.
+    options : dict
+        The report's options as written (validated).
+    """
+    from .reports import report_class
+    try:
+        cls = report_class(scenario.report_name)
+    except ValueError as exc:
+        return [Problem("report", str(exc))], {}, {}
+    problems: list[Problem] = []
+    roles: dict[str, str] = {}
+    options: dict[str, Any] = {}
+    allowed_options = [f.alias or n for n, f in cls.options.model_fields.items()]
+    allowed = ["settling_band", *cls.roles, *allowed_options]
+    for key, value in scenario.metrics.entries.items():
+        if key in cls.roles:
+            if isinstance(value, str):
+                roles[key] = value
+            else:
+                problems.append(Problem(f"metrics.{key}", f"expected 'instance.variable', got "
+                                                         f"{value!r}"))
+        elif key in allowed_options:
+            options[key] = value
+        else:
+            hint = suggest(key, allowed) or f"; allowed: {', '.join(allowed)}"
+            problems.append(Problem(f"metrics.{key}", f"unknown key '{key}' for report "
+                                                      f"'{cls.name}'{hint}"))
+    try:
+        cls.options.model_validate(options)
+    except ValidationError as exc:
+        problems.extend(problem_from_error({**e, "loc": ("metrics", *e["loc"])},
+                                           lambda loc: allowed) for e in exc.errors())
+    return problems, roles, options
 
 
 def format_path(loc: tuple[Any, ...]) -> str:
@@ -316,6 +359,9 @@ def parse_scenario(data: Any, source: str, default_name: str = "scenario") -> Sc
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
         raise ScenarioError(source, [problem_from_error(e, _keys_at) for e in exc.errors()]) from None
+    problems = report_problems(scenario)[0]
+    if problems:
+        raise ScenarioError(source, problems)
     if scenario.name is None:
         scenario = scenario.model_copy(update={"name": default_name})
     return scenario

@@ -282,3 +282,24 @@ def test_every_reference_change_is_a_segment_of_the_summary(fmu_dir, tmp_path):
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("  segment ")]
     assert lines[1].startswith("  segment 2 at t = 1 s -> 0: settling 0.38 s, overshoot 0 %")
     assert len(lines) == 3
+
+
+def test_a_scenario_for_other_fmus_runs_with_the_generic_report(fmu_dir, tmp_path):
+    scen = write(tmp_path, fmu_dir=fmu_dir, stop=2.0,
+                 more_events="    - {time: 1.0, set: {controller.z_ref: 0.5}}")
+    scen.write_text(scen.read_text() + "report: generic\nmetrics: {output: plant.z, "
+                                       "reference: controller.z_ref, status: controller.status}\n")
+    proc = orchestrate(scen, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "results/tiny"
+    names = {p.name for p in out.iterdir()}
+    assert "fig_output.png" in names and not {"fig1_states.png", "fig2_controls.png"} & names
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["report"] == "generic"
+    assert summary["signals"] == {"output": "plant.z", "reference": "controller.z_ref",
+                                  "status": "controller.status"}
+    m = summary["metrics"]
+    assert not [k for k in m if "delta" in k or "contact" in k]
+    assert m["settling_time_s"] == pytest.approx(0.38) and m["fallback_count"] == 0
+    assert [s["change"] for s in m["segments"]] == pytest.approx([1.0, -0.5])
+    assert "delta" not in proc.stdout and "steps with status != 0 0" in proc.stdout

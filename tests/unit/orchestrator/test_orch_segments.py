@@ -107,7 +107,8 @@ def test_segment_starts_come_from_the_events_else_from_the_reference_change():
 def test_null_reasons_explain_every_null_run_level_value():
     metrics = {"settling_time_s": None, "overshoot_percent": 3.0, "peak_abs_delta_c_deg": None,
                "last_contact_time_s": None, "fallback_count": 0}
-    reasons = null_reasons(metrics, [], None, {"peak_abs_delta_c_deg": "no delta_c signal"})
+    reasons = null_reasons(metrics, [], None, {"peak_abs_delta_c_deg": "no delta_c signal",
+                                               "last_contact_time_s": "never in contact"})
     assert reasons == {"settling_time_s": "no reference change",
                        "peak_abs_delta_c_deg": "no delta_c signal",
                        "last_contact_time_s": "never in contact"}
