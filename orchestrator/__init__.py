@@ -4,8 +4,9 @@ The orchestrator only talks FMI: it never imports the plant or controller cores,
 FMUs a scenario names. Entry points: ``python orchestrate.py SCENARIO.yaml`` (see
 :mod:`orchestrator.cli`), :func:`orchestrator.runner.run`, and the pieces behind them
 (:mod:`~orchestrator.schema`, :mod:`~orchestrator.checks`, :mod:`~orchestrator.master`,
-:mod:`~orchestrator.recorder`, :mod:`~orchestrator.metrics`). Documentation:
-``docs/orchestrator.md``.
+:mod:`~orchestrator.recorder`, :mod:`~orchestrator.metrics`, :mod:`~orchestrator.probe`) and
+the report plug-ins (:mod:`~orchestrator.reports`: ``generic``, the vehicle's ``supercav``).
+Documentation: ``docs/orchestrator.md``.
 """
 
 from __future__ import annotations

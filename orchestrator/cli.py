@@ -16,12 +16,14 @@ import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-from .errors import FmuLoadError, OrchestratorError
+from .errors import FmuLoadError, OrchestratorError, ProblemsError
+from .outcome import FmuErrorCollector, write_outcome
 from .resolve import FMU_DIR_ENV
 from .probe import missing_binaries, probe
 from .reports import load_report
-from .runner import RunOptions, RunReport, prepare, run
+from .runner import SUMMARY_JSON, RunOptions, RunReport, prepare, run
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_SIMULATION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
@@ -63,7 +65,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "in the output folder get everything); default warning")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     p.add_argument("--check", action="store_true",
-                   help="only check the scenario against the FMUs, do not run")
+                   help="check the scenario against the FMUs' modelDescriptions and probe the "
+                        "FMUs (initialise, first step in throw-away instances); do not run")
+    p.add_argument("--outcome", type=Path, metavar="FILE",
+                   help="write the outcome (exit code, kind, message, the FMUs' error "
+                        "messages) as JSON to FILE; campaigns read it")
     return p
 
 
@@ -113,8 +119,10 @@ def segment_lines(summary: dict) -> list[str]:
     return lines
 
 
-def _check(args: argparse.Namespace, log: logging.Logger) -> int:
-    """``--check``: the scenario checks, then the probe of the FMUs (:mod:`orchestrator.probe`)."""
+def _check(args: argparse.Namespace, log: logging.Logger) -> tuple[int, str, str | None]:
+    """``--check``: the scenario checks, then the probe of the FMUs (:mod:`orchestrator.probe`).
+
+    Returns the exit status, the outcome kind and the message of a refusal."""
     plan = prepare(args.scenario, args.fmu_dir)
     for warning in plan.warnings:
         log.warning("%s", warning)
@@ -124,11 +132,11 @@ def _check(args: argparse.Namespace, log: logging.Logger) -> int:
     if unprobed:
         print(f"{head}; probe skipped: no binary for this platform in the FMU of "
               f"{', '.join(unprobed)}")
-        return EXIT_OK
+        return EXIT_OK, "ok", None
     found = probe(plan)
     if found.load_error is not None:
         print(f"error: {found.load_error} (FMU messages in {found.log_dir})", file=sys.stderr)
-        return EXIT_SIMULATION
+        return EXIT_SIMULATION, "load", found.load_error
     if found.refused:
         stop = found.stop
         assert stop is not None
@@ -136,12 +144,13 @@ def _check(args: argparse.Namespace, log: logging.Logger) -> int:
               f"{stop.time:g} s (in {stop.phase}, {stop.function or 'no call'}): "
               f"{found.reason()}; the run would stop there. The FMUs' messages: "
               f"{found.log_dir}", file=sys.stderr)
-        return EXIT_INPUT
+        return EXIT_INPUT, "input", f"{stop.instance} refuses the scenario at t = {stop.time:g} " \
+                                    f"s: {found.reason()}"
     note = ""
     if found.stop is not None:
         note = f"; note: the run would end at t0 by its {found.stop.message}"
     print(f"{head}; probe: initialised and did the first step{note}")
-    return EXIT_OK
+    return EXIT_OK, "ok", None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -153,46 +162,67 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     handler = _console(args.log_level)
     log = logging.getLogger("orchestrator")
+    collector = FmuErrorCollector()
+
+    def finish(code: int, kind: str, message: str | None = None, **extra: Any) -> int:
+        if args.outcome is not None:
+            try:
+                write_outcome(args.outcome, code, kind, message,
+                              fmu_errors=collector.errors, **extra)
+            except OSError as exc:
+                print(f"error: cannot write the outcome file {args.outcome}: {exc.strerror}",
+                      file=sys.stderr)
+        return code
+
     try:
         if args.check:
-            return _check(args, log)
+            with collector:
+                code, kind, message = _check(args, log)
+            return finish(code, kind, message)
         options = RunOptions(
             scenario=args.scenario, out=args.out, force=args.force, realtime=args.realtime,
             progress=not args.quiet and sys.stderr.isatty(), fmu_dir=args.fmu_dir,
             plots=not args.no_plots)
-        report = run(options)
+        with collector:
+            report = run(options)
     except FmuLoadError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_SIMULATION
+        return finish(EXIT_SIMULATION, "load", str(exc))
+    except ProblemsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return finish(EXIT_INPUT, "input", str(exc).splitlines()[0],
+                      problems=[str(p) for p in exc.problems])
     except OrchestratorError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
+        return finish(EXIT_INPUT, "input", str(exc))
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return finish(EXIT_INTERRUPTED, "interrupted", "interrupted by the user")
     except Exception as exc:  # noqa: BLE001 - last resort: one line, traceback only on debug
         log.debug("internal error", exc_info=True)
         print(f"internal error: {type(exc).__name__}: {exc} (rerun with --log-level debug for "
               "the traceback)", file=sys.stderr)
-        return EXIT_INTERNAL
+        return finish(EXIT_INTERNAL, "internal", f"{type(exc).__name__}: {exc}")
     finally:
         logging.getLogger("orchestrator").removeHandler(handler)
     stop = report.outcome.stop
+    stopped = report.summary["stopped"]
     if stop is not None and stop.status == "condition":
         if not args.quiet:
             print(f"{report.summary['scenario']}: ended at t = {stop.time:.6g} s by the scenario's "
                   f"{stop.message}; results in {report.out_dir}")
             print("\n".join(segment_lines(report.summary)))
-        return EXIT_OK
+        return finish(EXIT_OK, "condition", stop.message, stopped=stopped, summary=SUMMARY_JSON)
     if stop is not None:
         rows = report.summary["run"]["rows_written"]
         print(f"error: run stopped at t = {stop.time:.6g} s ({stop.phase}): {stop.message}; "
               f"partial results ({rows} rows up to t = {report.outcome.final_time:.6g} s) in "
               f"{report.out_dir}", file=sys.stderr)
-        return EXIT_INTERRUPTED if stop.status == "interrupted" else EXIT_SIMULATION
+        code = EXIT_INTERRUPTED if stop.status == "interrupted" else EXIT_SIMULATION
+        return finish(code, stop.status, stop.message, stopped=stopped, summary=SUMMARY_JSON)
     if not args.quiet:
         print("\n".join([_closing_line(report), *segment_lines(report.summary)]))
-    return EXIT_OK
+    return finish(EXIT_OK, "ok", summary=SUMMARY_JSON)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,10 @@
 """Scenario file schema (declared once, pydantic v2, unknown keys refused).
 
 A scenario keeps the *system* (FMUs, instance names, parameter and start values, connections,
-coupling) apart from the *run* (time span, step, timed events, recording, output folder) and an
-optional *metrics* section naming the signals the summary and the plots use. This module only
+coupling) apart from the *run* (time span, step, timed events, recording, output folder), an
+optional *metrics* section naming the signals the summary and the plots use, and the *report*
+plug-in those signals belong to (:mod:`orchestrator.reports`; its roles and options are checked
+here against the report named, :func:`report_problems`). This module only
 checks the shape of the file; :mod:`orchestrator.checks` then checks it against the FMUs'
 modelDescriptions. Both collect every problem with its YAML path before raising
 :class:`~orchestrator.errors.ScenarioError`.

@@ -1,12 +1,14 @@
 """One campaign run: a scenario run with the run's values, in a fresh process.
 
 :func:`execute` writes the run's scenario to ``<run folder>/scenario.yaml`` and runs it with the
-orchestrator's own command line (``orchestrate SCENARIO --out FOLDER --force --quiet``) in a new
-Python process (:mod:`orchestrator.campaign.child`), so every run gets a fresh interpreter:
-pythonfmu FMUs share the host interpreter and its module cache, a crashing FMU takes only its own
-process down, and runs on threads would serialise on the GIL. The process's outcome becomes a
-:class:`RunResult`: the collected metrics from ``summary.json``, the status and, for a failed
-run, why. ``execute`` never raises: every failure is data. It is the function the executors
+orchestrator's own command line (``orchestrate SCENARIO --out FOLDER --force --quiet --outcome
+FOLDER/outcome.json``) in a new Python process (:mod:`orchestrator.campaign.child`), so every
+run gets a fresh interpreter: pythonfmu FMUs share the host interpreter and its module cache, a
+crashing FMU takes only its own process down, and runs on threads would serialise on the GIL.
+The process's outcome becomes a :class:`RunResult`: the collected metrics from
+``summary.json``, the status and, for a failed run, why -- from the structured outcome file the
+process writes (:mod:`orchestrator.outcome`); only a process that died before writing it (a
+crash, a kill) is classified from its exit status and stderr. ``execute`` never raises: every failure is data. It is the function the executors
 (local pool, Dask) call; it only needs picklable arguments.
 """
 
@@ -28,6 +30,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..outcome import read_outcome
 from ..recorder import read_csv
 from ..resolve import FMU_DIR_ENV
 
@@ -148,7 +151,8 @@ def read_trace(csv_path: Path, summary: dict[str, Any] | None, signals: tuple[st
     table = read_csv(csv_path)
     if signals is None:
         used = (summary or {}).get("signals") or {}
-        signals = tuple(s for s in (used.get("depth"), used.get("reference")) if s)
+        output = used.get("depth") or used.get("output")       # vehicle or generic report
+        signals = tuple(s for s in (output, used.get("reference")) if s)
     names = tuple(s for s in signals if s in table.names)
     if not names or len(table.time) == 0:
         return None
@@ -233,10 +237,54 @@ def classify(code: int | None, summary: dict[str, Any] | None, stderr: str,
                               f"{_last_errors(stderr, run_dir)}"
 
 
+#: The outcome file the run's process writes (:mod:`orchestrator.outcome`).
+OUTCOME_JSON = "outcome.json"
+
+
+def from_outcome(outcome: dict[str, Any], summary: dict[str, Any] | None,
+                 run_dir: Path | None = None) -> tuple[str, str | None, str | None]:
+    """(status, failure kind, failure) from the outcome file the run's process wrote.
+
+    Kinds as documented for :class:`RunResult`; a failed run's reason is the orchestrator's
+    one-line message (naming instance, call and time), the phase, and what the FMU itself
+    logged as errors (its reason, e.g. a rejected parameter value). Refusals before the run
+    (``input``, ``load``, ``internal``) read as the console's ``error: ...`` line, with the
+    run's folder written ``<run>``.
+    """
+    kind = str(outcome.get("kind"))
+    if kind == "ok" and summary is not None and summary.get("completed"):
+        return "ok", None, None
+    message = outcome.get("message") or "no message"
+    if kind == "condition":
+        return "failed", "condition", f"ended by the scenario's {message}"
+    if kind == "interrupted":
+        return "failed", "interrupted", "the run was interrupted"
+    elide = (lambda text: text.replace(str(run_dir), "<run>")) if run_dir else (lambda t: t)
+    if kind == "input":
+        problems = outcome.get("problems") or []
+        return "failed", "input", elide(" ".join([f"error: {message}",
+                                                  *(f"- {p}" for p in problems)]))
+    if kind in ("discard", "error", "fatal"):
+        stopped = outcome.get("stopped") or {}
+        instance = str(stopped.get("instance"))
+        said = [m for m in (outcome.get("fmu_errors") or {}).get(instance, [])
+                if m not in message]
+        text = "; ".join(said)
+        if len(text) > MAX_FMU_MESSAGE:
+            text = text[:MAX_FMU_MESSAGE - 3] + "..."
+        return "failed", kind, f"{message} (in {stopped.get('phase')})" + (
+            f"; {instance} logged: {text}" if text else "")
+    if kind == "load":
+        return "failed", kind, elide(f"error: {message}")
+    if kind == "internal":
+        return "failed", kind, elide(f"internal error: {message}")
+    return "failed", "crash", f"the run's process reported '{kind}': {message}"
+
+
 def _command(scenario: Path, out: Path, plots: bool, temporary: bool) -> list[str]:
     cmd = [sys.executable, "-m", "orchestrator.campaign.child", str(os.getpid()),
            *(["--temp", str(out)] if temporary else []), str(scenario), "--out", str(out),
-           "--force", "--quiet"]
+           "--force", "--quiet", "--outcome", str(out / OUTCOME_JSON)]
     return cmd if plots else cmd + ["--no-plots"]
 
 
@@ -315,7 +363,11 @@ def _collect(task: RunTask, run_dir: Path, code: int | None, stderr: str, why: s
     elif why == "interrupted":
         status, kind, reason = "failed", "interrupted", "the campaign was interrupted"
     else:
-        status, kind, reason = classify(code, summary, stderr, run_dir)
+        outcome = read_outcome(run_dir / OUTCOME_JSON)
+        if outcome is not None and outcome.get("exit_code") == code:
+            status, kind, reason = from_outcome(outcome, summary, run_dir)
+        else:                              # no outcome file: the process died before the end
+            status, kind, reason = classify(code, summary, stderr, run_dir)
     metrics = {m: (summary_value(summary, m) if summary else None) for m in task.metrics}
     trace = read_trace(run_dir / "result.csv", summary, task.trace_signals, task.max_points) \
         if summary else None

@@ -95,3 +95,41 @@ def test_a_stopped_run_gets_the_fmus_own_error_messages(tmp_path):
         "t ERROR    orchestrator.fmu.plant: " + "x" * (2 * MAX_FMU_MESSAGE) + "\n")
     long = fmu_errors(tmp_path, "plant", "")
     assert len(long) == MAX_FMU_MESSAGE and long.endswith("...")
+
+
+def _outcome(kind, message=None, **extra):
+    return {"format": "orchestrate-outcome/1", "exit_code": 0, "kind": kind, "message": message,
+            "stopped": None, "problems": [], "fmu_errors": {}, "summary": None, **extra}
+
+
+@pytest.mark.parametrize("outcome, summary, expected", [
+    (_outcome("ok"), {"completed": True}, ("ok", None, None)),
+    (_outcome("condition", "stop condition plant.z |.| > 10 met (plant.z = 11)"), None,
+     ("failed", "condition", "ended by the scenario's stop condition plant.z |.| > 10 met "
+                             "(plant.z = 11)")),
+    (_outcome("input", f"scenario {RUN}/s.yaml has 1 problem:", problems=["run.stop_time: bad"]),
+     None, ("failed", "input", "error: scenario <run>/s.yaml has 1 problem: - run.stop_time: bad")),
+    (_outcome("load", f"plant: cannot instantiate {RUN}/p.fmu: no binary"), None,
+     ("failed", "load", "error: plant: cannot instantiate <run>/p.fmu: no binary")),
+    (_outcome("interrupted", "interrupted by the user"), None,
+     ("failed", "interrupted", "the run was interrupted")),
+    (_outcome("internal", "KeyError: 'x'"), None,
+     ("failed", "internal", "internal error: KeyError: 'x'")),
+])
+def test_the_outcome_file_is_read_instead_of_the_process_text(outcome, summary, expected):
+    from orchestrator.campaign.execute import from_outcome
+    assert from_outcome(outcome, summary, RUN) == expected
+
+
+def test_an_fmu_failure_reason_has_the_fmus_own_words_once():
+    from orchestrator.campaign.execute import from_outcome
+    stopped = {**STOPPED, "status": "error", "phase": "initialisation",
+               "message": "plant: fmi2ExitInitializationMode returned error (the model reported "
+                          "an error (above))"}
+    outcome = _outcome("error", stopped["message"], stopped=stopped, fmu_errors={
+        "plant": ["[plant] R = 0.05 m: the vehicle does not fit its cavity",
+                  "the model reported an error (above)"],
+        "controller": ["unrelated"]})
+    assert from_outcome(outcome, {"completed": False}) == (
+        "failed", "error", stopped["message"] + " (in initialisation); plant logged: [plant] "
+        "R = 0.05 m: the vehicle does not fit its cavity")

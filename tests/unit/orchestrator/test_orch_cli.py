@@ -96,3 +96,20 @@ def test_check_skips_the_probe_of_an_fmu_without_a_binary_for_this_platform(scen
     assert main([str(scenario), "--check"]) == EXIT_OK
     out = capsys.readouterr().out
     assert out.strip().endswith("; probe skipped: no binary for this platform in the FMU of a")
+
+
+def test_outcome_file_carries_the_kind_and_every_problem(scenario, tmp_path):
+    import json
+    outcome = tmp_path / "outcome.json"
+    scenario.write_text(SCENARIO.replace("k: 2.0", "kk: 2.0").replace("0.1}", "-1.0}"))
+    assert main([str(scenario), "--check", "--outcome", str(outcome)]) == EXIT_INPUT
+    data = json.loads(outcome.read_text())
+    assert data["format"] == "orchestrate-outcome/1" and data["exit_code"] == EXIT_INPUT
+    assert data["kind"] == "input" and data["message"].endswith("has 2 problems:")
+    assert data["problems"] == [
+        "system.instances.a.parameters.kk: a has no variable 'kk'; did you mean 'k'?",
+        "run.stop_time: stop_time -1 s must be after start_time 0 s"]
+    assert data["stopped"] is None and data["summary"] is None
+    scenario.write_text(SCENARIO)
+    assert main([str(scenario), "--check", "--outcome", str(outcome)]) == EXIT_OK
+    assert json.loads(outcome.read_text())["kind"] == "ok"
