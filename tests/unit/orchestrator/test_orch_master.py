@@ -227,3 +227,17 @@ def test_integer_and_real_links_are_batched_per_type():
     cfg = MasterConfig(start_time=0.0, step_size=1.0, n_steps=1, order=("a", "b"), links=links)
     Master({"a": a, "b": b}, cfg).run()
     assert b.values == {0: 1.5, 1: 7}
+
+
+def test_max_steps_does_the_first_steps_only_and_terminates_every_slave():
+    """What --check's probe runs: the full experiment set up, one step of every instance."""
+    log: list = []
+    slaves = loop_pair(log)
+    rec = Recorder((PLANT_Y,), 6)
+    outcome = Master(slaves, config(n=6, multiples={"controller": 2}), [rec]).run(max_steps=1)
+    assert outcome.steps_done == 1 and not outcome.completed and outcome.stop is None
+    assert steps(log, "controller") == [(0.0, 0.2)] and steps(log, "plant") == [(0.0, 0.1)]
+    setup = [e for e in log if e[1] == "setup"]
+    assert [e[3] for e in setup] == pytest.approx([0.6, 0.6])     # the scenario's stop time
+    assert all(s.state is SlaveState.TERMINATED for s in slaves.values())
+    assert len(rec.table().time) == 1                            # t0 only, nothing after

@@ -135,3 +135,21 @@ def test_recorder_keeps_integer_columns_marked():
     ref = VarRef("plant", "n", 5, "Integer")
     rec = Recorder((PLANT_Y, ref), 3)
     assert rec.table().integer == (False, True) and rec.table().values.shape == (0, 2)
+
+
+def test_what_fmus_print_to_stderr_goes_to_the_log_not_the_console(caplog, capsys):
+    import contextlib
+    import logging
+    import sys
+    from orchestrator.fmu import FmuStderr
+    caplog.set_level(logging.INFO, logger="orchestrator.fmu.stderr")
+    stream = FmuStderr()
+    with contextlib.redirect_stderr(stream):
+        print("QMMController error: [controller] failed\nTraceback (most recent call last):",
+              file=sys.stderr)
+        sys.stderr.write("  File \"x.py\", line 1")
+    stream.flush()
+    assert capsys.readouterr().err == ""
+    assert [r.getMessage() for r in caplog.records] == [
+        "QMMController error: [controller] failed", "Traceback (most recent call last):",
+        "  File \"x.py\", line 1"]
