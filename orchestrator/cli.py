@@ -137,18 +137,15 @@ def _check(args: argparse.Namespace, log: logging.Logger) -> tuple[int, str, str
     if found.load_error is not None:
         print(f"error: {found.load_error} (FMU messages in {found.log_dir})", file=sys.stderr)
         return EXIT_SIMULATION, "load", found.load_error
-    if found.refused:
-        stop = found.stop
-        assert stop is not None
+    stop = found.stop
+    if found.refused and stop is not None:
         print(f"error: scenario {args.scenario}: {stop.instance} refuses it at t = "
               f"{stop.time:g} s (in {stop.phase}, {stop.function or 'no call'}): "
               f"{found.reason()}; the run would stop there. The FMUs' messages: "
               f"{found.log_dir}", file=sys.stderr)
         return EXIT_INPUT, "input", f"{stop.instance} refuses the scenario at t = {stop.time:g} " \
                                     f"s: {found.reason()}"
-    note = ""
-    if found.stop is not None:
-        note = f"; note: the run would end at t0 by its {found.stop.message}"
+    note = "" if stop is None else f"; note: the run would end at t0 by its {stop.message}"
     print(f"{head}; probe: initialised and did the first step{note}")
     return EXIT_OK, "ok", None
 

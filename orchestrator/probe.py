@@ -64,7 +64,8 @@ class ProbeReport:
         said = self.fmu_errors.get(culprit or "", [])
         if self.load_error is not None:
             return self.load_error
-        assert self.stop is not None
+        if self.stop is None:
+            return ""
         return said[0] if said else self.stop.message
 
     @property
