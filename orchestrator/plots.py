@@ -139,8 +139,9 @@ def envelope(ax: Any, t: np.ndarray, x: np.ndarray | None, label: str, colour: s
 
 
 def zoom_windows(t: np.ndarray, context: dict[str, Any]) -> list[tuple[float, float]]:
-    """The [start, start + ZOOM_S] windows of the first segments (clipped to the run)."""
-    if len(t) == 0:
+    """The [start, start + ZOOM_S] windows of the first segments (clipped to the run); none
+    for a run not longer than one window."""
+    if len(t) == 0 or t[-1] - t[0] <= ZOOM_S:          # the full run is the zoom already
         return []
     starts = context.get("segment_times") or []
     return [(s, min(s + ZOOM_S, float(t[-1]))) for s in starts[:MAX_ZOOMS] if s < t[-1]]
@@ -159,7 +160,8 @@ def set_zoom(axes: Any, windows: list[tuple[float, float]]) -> None:
         axes[0, j].set_title(f"t = {a:g} ... {b:g} s", fontsize="small")
         for ax in axes[:, j]:
             ax.set_xlim(a, b)
-    axes[0, 0].set_title("full run", fontsize="small")
+    if windows:
+        axes[0, 0].set_title("full run", fontsize="small")
 
 
 def generic_figure(t: np.ndarray, signals: dict[str, np.ndarray], path: Path,

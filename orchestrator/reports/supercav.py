@@ -113,7 +113,11 @@ class SupercavReport(Report):
         from .supercav_plots import make_plots
         keys = context.get("signal_keys", {})
         controller = next((keys[r].split(".")[0] for r in ("status", "delta_f") if r in keys), None)
-        mode = context.get("parameters", {}).get(f"{controller}.mode") if controller else None
+        parameters = context.get("parameters", {})
+        mode = parameters.get(f"{controller}.mode") if controller else None
+        latency = parameters.get(f"{controller}.command_latency") if controller else None
+        if mode is not None and latency is not None:      # controllers that declare it
+            mode = f"{mode}, command_latency {latency}"
         context = {**context, "controller_mode": mode}
         return make_plots(t, signals, out, context,
                           getattr(self.settings, "deflection_limit_deg", 20.0))

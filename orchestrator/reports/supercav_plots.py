@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +47,8 @@ def title(context: dict[str, Any], what: str) -> str:
                 else "Jacobi coupling (the plant applies each command one step later)")
     line = f"controller mode {mode}, {coupling}"
     if context.get("stop_reason"):
-        line += f"\nstopped at t = {context['stop_time']:g} s: {context['stop_reason']}"
+        stopped = f"stopped at t = {context['stop_time']:g} s: {context['stop_reason']}"
+        line += "\n" + "\n".join(textwrap.wrap(stopped, 90)[:2])
     return f"{context.get('title', '')}: {what}\n{line}"
 
 
@@ -74,7 +76,8 @@ def _fig1(t: np.ndarray, s: dict[str, np.ndarray], context: dict[str, Any], path
     status_legend(fig, handles)
     set_zoom(axes, windows)
     fig.suptitle(title(context, "states"), fontsize="medium")
-    fig.subplots_adjust(left=0.08, right=0.97, bottom=0.09, top=0.91, hspace=0.12, wspace=0.18)
+    top = 0.88 if context.get("stop_reason") else 0.91
+    fig.subplots_adjust(left=0.08, right=0.97, bottom=0.09, top=top, hspace=0.12, wspace=0.18)
     fig.savefig(path, dpi=110)
     return path
 
@@ -123,7 +126,8 @@ def _fig2(t: np.ndarray, s: dict[str, np.ndarray], context: dict[str, Any], path
     set_zoom(axes, windows)
     fig.suptitle(title(context, f"controls (limit +-{limit:g} deg) and planing"),
                  fontsize="medium")
-    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.06, top=0.9, hspace=0.12, wspace=0.18)
+    top = 0.86 if context.get("stop_reason") else 0.9
+    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.06, top=top, hspace=0.12, wspace=0.18)
     fig.savefig(path, dpi=110)
     return path
 
