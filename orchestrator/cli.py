@@ -119,10 +119,12 @@ def segment_lines(summary: dict) -> list[str]:
     return lines
 
 
-def _check(args: argparse.Namespace, log: logging.Logger) -> tuple[int, str, str | None]:
+def _check(args: argparse.Namespace, log: logging.Logger,
+           fmu_errors: dict[str, list[str]]) -> tuple[int, str, str | None]:
     """``--check``: the scenario checks, then the probe of the FMUs (:mod:`orchestrator.probe`).
 
-    Returns the exit status, the outcome kind and the message of a refusal."""
+    Returns the exit status, the outcome kind and the message of a refusal; the FMUs' error
+    messages of the probe are added to ``fmu_errors`` (for the outcome file)."""
     plan = prepare(args.scenario, args.fmu_dir)
     for warning in plan.warnings:
         log.warning("%s", warning)
@@ -134,6 +136,7 @@ def _check(args: argparse.Namespace, log: logging.Logger) -> tuple[int, str, str
               f"{', '.join(unprobed)}")
         return EXIT_OK, "ok", None
     found = probe(plan)
+    fmu_errors.update(found.fmu_errors)
     if found.load_error is not None:
         print(f"error: {found.load_error} (FMU messages in {found.log_dir})", file=sys.stderr)
         return EXIT_SIMULATION, "load", found.load_error
@@ -174,7 +177,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.check:
             with collector:
-                code, kind, message = _check(args, log)
+                code, kind, message = _check(args, log, collector.errors)
             return finish(code, kind, message)
         options = RunOptions(
             scenario=args.scenario, out=args.out, force=args.force, realtime=args.realtime,

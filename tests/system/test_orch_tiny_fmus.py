@@ -237,8 +237,14 @@ def test_reference_regeneration_is_explicit_and_reproducible(fmu_dir, tmp_path):
                                          (", fail_at: 0.0", "Fatal py exception")])
 def test_check_probes_the_fmus_and_reports_a_refusal_at_t0(fmu_dir, tmp_path, extra, said):
     scen = write(tmp_path, fmu_dir=fmu_dir, plant_extra=extra)
-    proc = orchestrate(scen, "--check", cwd=tmp_path)
+    proc = orchestrate(scen, "--check", "--outcome", tmp_path / "outcome.json", cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
+    outcome = json.loads((tmp_path / "outcome.json").read_text())
+    assert outcome["kind"] == "input" and outcome["exit_code"] == 2
+    assert outcome["message"].startswith("plant refuses the scenario at t = 0 s: ")
+    assert said in outcome["message"]
+    if "fail_at" in extra:                                      # an Error/Fatal message
+        assert any(said in m for m in outcome["fmu_errors"]["plant"])
     assert "Traceback" not in proc.stderr and proc.stdout == ""
     (line,) = proc.stderr.strip().splitlines()                  # one clear line
     assert line.startswith(f"error: scenario {scen}: plant refuses it at t = 0 s (in step, "
