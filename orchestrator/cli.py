@@ -3,10 +3,13 @@
 ``python orchestrate.py sweep CAMPAIGN.yaml [options]`` runs a campaign instead
 (:mod:`orchestrator.campaign.cli`, docs/campaigns.md).
 
-Exit status: 0 the run completed; 2 bad input (scenario, FMU file, output folder, options: one
-readable message per problem, nothing simulated); 3 an FMU stopped the run (Discard, Error or
-Fatal; partial results written); 130 interrupted (partial results written); 1 internal error.
-No traceback is shown unless ``--log-level debug``.
+Exit status: 0 the run completed (or a stop condition ended it); 2 bad input (scenario, FMU
+file, output folder, options: one readable message per problem, nothing simulated; with
+``--check`` also what the probe of the FMUs found them refuse at t0); 3 an FMU stopped the run
+(Discard, Error or Fatal; partial results written) or could not be instantiated; 130
+interrupted (partial results written); 1 internal error. No traceback is shown unless
+``--log-level debug``. ``--outcome FILE`` writes the same outcome as JSON
+(:mod:`orchestrator.outcome`).
 """
 
 from __future__ import annotations
