@@ -29,10 +29,11 @@ from ..plots import (envelope, layout, panel, set_zoom, status_legend, status_st
 DEG = 180.0 / math.pi
 FIG1 = "fig1_states.png"
 FIG2 = "fig2_controls.png"
-#: Names of the QMM controller's status codes (docs/controller.md); other codes are drawn as
-#: "status N".
+#: Names of the QMM controller's status codes (docs/controller.md, scv_qmm.Status); any other
+#: code is drawn as "status N".
 STATUS_NAMES = {0: "certified", 1: "fallback: infeasible", 2: "fallback: uncertified",
-                3: "bad input", 4: "no gain"}
+                3: "bad input", 4: "no gain", 5: "not started", 6: "latency mismatch",
+                7: "latency unknown"}
 
 
 def _scaled(x: np.ndarray | None, factor: float) -> np.ndarray | None:
