@@ -87,7 +87,7 @@ def status_strip(ax: Any, t: np.ndarray, status: np.ndarray | None,
     Returns the legend handles (one per code that occurs, with its share of the steps), for
     a figure-level legend."""
     ax.set_yticks([])
-    ax.set_ylabel("status", rotation=0, ha="right", va="center")
+    ax.set_ylabel("status", rotation=0, ha="right", va="center", labelpad=4)
     if status is None or len(t) < 2:
         ax.text(0.5, 0.5, "no status signal", transform=ax.transAxes, ha="center",
                 va="center", color="0.5", fontsize="small")
@@ -114,9 +114,10 @@ def status_strip(ax: Any, t: np.ndarray, status: np.ndarray | None,
 
 def status_legend(fig: Any, handles: list[Any]) -> None:
     """The status strip's legend under the figure."""
-    if handles:
-        fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4),
-                   fontsize="small", frameon=False)
+    if handles:                       # about 3.5 inches per entry, so none is cut off
+        ncol = max(1, min(len(handles), int(fig.get_figwidth() // 3.5)))
+        fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize="small",
+                   frameon=False)
 
 
 def envelope(ax: Any, t: np.ndarray, x: np.ndarray | None, label: str, colour: str,

@@ -78,7 +78,10 @@ def _fig1(t: np.ndarray, s: dict[str, np.ndarray], context: dict[str, Any], path
     set_zoom(axes, windows)
     fig.suptitle(title(context, "states"), fontsize="medium")
     top = 0.88 if context.get("stop_reason") else 0.91
-    fig.subplots_adjust(left=0.08, right=0.97, bottom=0.09, top=top, hspace=0.12, wspace=0.18)
+    rows = -(-len(handles) // max(1, int(fig.get_figwidth() // 3.5))) if handles else 1
+    fig.subplots_adjust(left=0.9 / fig.get_figwidth(), right=0.97, bottom=0.06 + 0.02 * rows,
+                        top=top, hspace=0.12, wspace=0.18)
+    fig.align_ylabels(axes[:-1, 0])
     fig.savefig(path, dpi=110)
     return path
 
@@ -128,7 +131,9 @@ def _fig2(t: np.ndarray, s: dict[str, np.ndarray], context: dict[str, Any], path
     fig.suptitle(title(context, f"controls (limit +-{limit:g} deg) and planing"),
                  fontsize="medium")
     top = 0.86 if context.get("stop_reason") else 0.9
-    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.06, top=top, hspace=0.12, wspace=0.18)
+    fig.subplots_adjust(left=1.2 / fig.get_figwidth(), right=0.97, bottom=0.06, top=top,
+                        hspace=0.12, wspace=0.18)
+    fig.align_ylabels(axes[:, 0])
     fig.savefig(path, dpi=110)
     return path
 
