@@ -46,7 +46,7 @@ def title(context: dict[str, Any], what: str) -> str:
     scheme = context.get("scheme", "gauss-seidel")
     coupling = ("Gauss-Seidel coupling" if scheme == "gauss-seidel"
                 else "Jacobi coupling (the plant applies each command one step later)")
-    line = f"controller mode {mode}, {coupling}"
+    line = "\n".join(textwrap.wrap(f"controller mode {mode}, {coupling}", 90))
     if context.get("stop_reason"):
         stopped = f"stopped at t = {context['stop_time']:g} s: {context['stop_reason']}"
         line += "\n" + "\n".join(textwrap.wrap(stopped, 90)[:2])
