@@ -1,24 +1,52 @@
 """FMI 2.0 Co-Simulation conformance suite, usable on any FMU.
 
-    pytest tests/conformance                      # both project FMUs ($SCV_FMU_DIR or a fresh build)
-    pytest tests/conformance --fmu A.fmu --fmu B.fmu
+    pytest tests/conformance                      # both project FMUs ($SCV_FMU_DIR or a fresh build), level house
+    pytest tests/conformance --fmu A.fmu --fmu B.fmu              # level required
+    pytest tests/conformance --fmu A.fmu --level recommended      # or --strict (= --level house)
 
-Every test that loads an FMU does so in a fresh interpreter (``support.run_json``) through
+Every check is tagged required / recommended / house (``levels.py``). A failure at or below the
+run's level fails its test; a finding above it is reported as a ``ConformanceFinding`` warning
+and counted in the summary line, and the test passes. The project's own FMUs run at ``house``.
+
+Every check that loads an FMU does so in a fresh interpreter (``support.run_python``) through
 ``harness.py``; pytest's own process only reads modelDescriptions.
 """
 from __future__ import annotations
 
+import json
+from functools import lru_cache
 from pathlib import Path
 
 import pytest
 
+from levels import FAIL, SKIP, Level, run_check
+from model import FmuFile
+
 HERE = Path(__file__).resolve().parent
 PROJECT_FMUS = ("SupercavPlant", "QMMController")
+_FINDINGS: list = []
+
+
+class ConformanceFinding(UserWarning):
+    """A recommended or house finding above the run's level: reported, not failed."""
 
 
 def pytest_addoption(parser) -> None:
     parser.addoption("--fmu", action="append", default=None, metavar="PATH",
                      help="FMU for tests/conformance (repeatable; default: the project's two FMUs)")
+    parser.addoption("--level", default=None, choices=[level.name for level in Level],
+                     help="conformance level that fails the run (default: house for the project's "
+                          "FMUs, required for --fmu)")
+
+
+def selected_level(config) -> Level:
+    # --strict is pytest's own flag (it also makes markers strict, which addopts already does)
+    if config.getoption("strict", default=False):
+        return Level.house
+    given = config.getoption("level", default=None)
+    if given:
+        return Level[given]
+    return Level.required if config.getoption("fmu", default=None) else Level.house
 
 
 def pytest_generate_tests(metafunc) -> None:
@@ -39,3 +67,48 @@ def fmu_path(request) -> Path:
         return path
     return request.getfixturevalue("fmu_dir") / f"{request.param}.fmu"
 
+
+@lru_cache(maxsize=64)
+def _fmu_file(path: str) -> FmuFile:
+    return FmuFile(path)
+
+
+@pytest.fixture
+def conformance(request, fmu_path):
+    """``conformance(check)`` runs one check on the FMU under test and judges it at the run's level."""
+    level = selected_level(request.config)
+
+    def judge(check):
+        result = run_check(check, _fmu_file(str(fmu_path)))
+        request.node.user_properties.append(("conformance", json.dumps(
+            {"fmu": fmu_path.stem, "check": check.id, "level": check.level.name,
+             "outcome": result.outcome, "reason": result.reason})))
+        text = f"[{check.level.name}] {check.id} ({check.section}): {result.reason}"
+        if result.outcome == SKIP:
+            pytest.skip(text)
+        if result.outcome == FAIL:
+            if check.level <= level:
+                pytest.fail(text, pytrace=False)
+            import warnings
+            warnings.warn(ConformanceFinding(f"{fmu_path.stem}: {text}"), stacklevel=2)
+        return result
+
+    return judge
+
+
+def pytest_runtest_logreport(report) -> None:
+    if report.when == "call":
+        _FINDINGS.extend(json.loads(v) for k, v in report.user_properties if k == "conformance")
+
+
+def pytest_terminal_summary(terminalreporter, config) -> None:
+    if not _FINDINGS:
+        return
+    level = selected_level(config)
+    counts = {name: sum(f["outcome"] == FAIL and f["level"] == name for f in _FINDINGS) for name in Level.__members__}
+    fmus = sorted({f["fmu"] for f in _FINDINGS})
+    failing = sum(counts[name] for name in Level.__members__ if Level[name] <= level)
+    terminalreporter.write_line(
+        f"conformance (level {level.name}, {len(fmus)} FMU(s), {len(_FINDINGS)} checks): "
+        + ", ".join(f"{counts[n]} {n} finding(s)" for n in Level.__members__)
+        + f"; {failing} fail this run")
