@@ -248,26 +248,36 @@ def sc_instantiate(fmu: str) -> dict:
 
 def sc_legal(fmu: str) -> dict:
     """The legal CS path (4.2.4) with a status for every call: getters in Initialization Mode,
-    steps with inputs set, getters after fmi2Terminate."""
+    steps with inputs set, getters after fmi2Terminate. Stops at the first fmi2Error/fmi2Fatal
+    (after which the standard allows only fmi2Reset/fmi2FreeInstance, or nothing)."""
     p = Probe(fmu, "legal", logging=True)
-    s, calls = p.slave, []
+    s, calls, rows = p.slave, [], []
     every = [v for v in p.vars if v.type in ("Real", "Integer", "Boolean")]
-    calls.append(["fmi2SetupExperiment", p.call(s.setupExperiment, None, p.t0)])
-    calls.append(["fmi2EnterInitializationMode", p.call(s.enterInitializationMode)])
-    calls.append(["fmi2Get* in Initialization Mode", p.get_status(every)[0]])
-    calls.append(["fmi2ExitInitializationMode", p.call(s.exitInitializationMode)])
-    rows = []
-    for k in range(STEPS):
-        calls.append([f"fmi2Set* inputs before step {k}", max(p.excite(k), default=0)])
-        status = p.step()
-        calls.append([f"fmi2DoStep {k} (t={p.t:.6g}, h={p.h:.6g})", status])
-        got, values = p.get_status(p.of("output"))
-        calls.append([f"fmi2GetReal outputs after step {k}", got])
-        rows.append({"step": k, "status": status,
-                     "outputs": dict(zip([v.name for v in p.of("output")], values))})
-    calls.append(["fmi2Terminate", p.call(s.terminate)])
-    calls.append(["fmi2Get* after fmi2Terminate", p.get_status(every)[0]])
-    s.freeInstance()
+
+    def record(label, status):
+        calls.append([label, status])
+        if status >= 3:
+            raise StopIteration(status)
+
+    try:
+        record("fmi2SetupExperiment", p.call(s.setupExperiment, None, p.t0))
+        record("fmi2EnterInitializationMode", p.call(s.enterInitializationMode))
+        record("fmi2Get* in Initialization Mode", p.get_status(every)[0])
+        record("fmi2ExitInitializationMode", p.call(s.exitInitializationMode))
+        for k in range(STEPS):
+            record(f"fmi2Set* inputs before step {k}", max(p.excite(k), default=0))
+            status = p.step()
+            record(f"fmi2DoStep {k} (t={p.t:.6g}, h={p.h:.6g})", status)
+            got, values = p.get_status(p.of("output"))
+            rows.append({"step": k, "status": status,
+                         "outputs": dict(zip([v.name for v in p.of("output")], values))})
+            record(f"fmi2GetReal outputs after step {k}", got)
+        record("fmi2Terminate", p.call(s.terminate))
+        record("fmi2Get* after fmi2Terminate", p.get_status(every)[0])
+        s.freeInstance()
+    except StopIteration as stop:
+        if stop.value == 3:
+            s.freeInstance()
     return {"calls": calls, "rows": rows, "errors": p.errors(), "h": p.h}
 
 

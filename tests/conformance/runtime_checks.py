@@ -91,6 +91,8 @@ def legal_sequence(fmu):
 @guarded
 def finite_outputs_when_ok(fmu):
     out = scenario("legal", fmu)
+    if not any(row["status"] == 0 for row in out["rows"]):
+        return skipped("no doStep answered fmi2OK (see run.legal_sequence)")
     bad = []
     for row in out["rows"]:
         if row["status"] != 0:
