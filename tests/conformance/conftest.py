@@ -68,6 +68,13 @@ def fmu_path(request) -> Path:
     return request.getfixturevalue("fmu_dir") / f"{request.param}.fmu"
 
 
+@pytest.fixture(autouse=True)
+def _suite_self_tests_only_without_fmu(request):
+    """Tests of the suite itself (mutants, CLI) need no FMU: with --fmu only the FMUs are checked."""
+    if request.config.getoption("fmu", default=None) and "fmu_path" not in request.fixturenames:
+        pytest.skip("a test of the conformance suite itself; run it without --fmu")
+
+
 @lru_cache(maxsize=64)
 def _fmu_file(path: str) -> FmuFile:
     return FmuFile(path)

@@ -21,13 +21,6 @@ from runtime_checks import CHECKS as RUNTIME_CHECKS
 pytestmark = pytest.mark.fmu
 BY_ID = {c.id: c for c in MD_CHECKS + RUNTIME_CHECKS}
 
-
-@pytest.fixture(autouse=True)
-def _not_with_given_fmus(request):
-    """These test the suite, not an FMU: `pytest tests/conformance --fmu X` checks X only."""
-    if request.config.getoption("fmu", default=None):
-        pytest.skip("mutation tests of the suite run without --fmu")
-
 MD_MUTANTS = {
     # name: (edit, dropped member, {check id: (level, reason pattern)})
     "illegal causality/variability": (mutants.input_made_fixed, None, {
