@@ -21,12 +21,13 @@ for entry in (HERE, HERE.parent, HERE.parents[1]):  # conformance modules, tests
         sys.path.insert(0, str(entry))
 
 from levels import Level  # noqa: E402
-from report import ALL_CHECKS, as_json, check_fmu, markdown, text_table  # noqa: E402
+from report import ALL_CHECKS, as_json, catalogue, check_fmu, markdown, text_table  # noqa: E402
 
 
 def parse(argv) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="python -m tests.conformance", description=__doc__.split("\n")[0])
-    ap.add_argument("fmus", nargs="+", metavar="FMU", help="FMI 2.0 CS FMU files")
+    ap.add_argument("fmus", nargs="*", metavar="FMU", help="FMI 2.0 CS FMU files")
+    ap.add_argument("--list", action="store_true", help="print the catalogue of checks (Markdown) and exit")
     ap.add_argument("--level", choices=[lv.name for lv in Level], default="required",
                     help="findings at or below this level fail (default: required)")
     ap.add_argument("--strict", action="store_true", help="same as --level house")
@@ -43,6 +44,12 @@ def main(argv=None) -> int:
     args = parse(argv)
     level = Level.house if args.strict else Level[args.level]
     checks = [c for c in ALL_CHECKS if fnmatch.fnmatch(c.id, args.checks)]
+    if args.list:
+        print(catalogue(checks))
+        return 0
+    if not args.fmus:
+        print("give at least one FMU (or --list)", file=sys.stderr)
+        return 2
     if not checks:
         print(f"--checks {args.checks!r} matches no check", file=sys.stderr)
         return 2

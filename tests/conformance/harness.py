@@ -253,6 +253,8 @@ def sc_legal(fmu: str) -> dict:
     p = Probe(fmu, "legal", logging=True)
     s, calls, rows = p.slave, [], []
     every = [v for v in p.vars if v.type in ("Real", "Integer", "Boolean")]
+    listed = {u.variable.name for u in p.md.initialUnknowns}  # 4.2.4 condition 2
+    exposed = [v for v in every if v.causality == "output" or v.name in listed]
 
     def record(label, status):
         calls.append([label, status])
@@ -262,7 +264,7 @@ def sc_legal(fmu: str) -> dict:
     try:
         record("fmi2SetupExperiment", p.call(s.setupExperiment, None, p.t0))
         record("fmi2EnterInitializationMode", p.call(s.enterInitializationMode))
-        record("fmi2Get* in Initialization Mode", p.get_status(every)[0])
+        record("fmi2Get* of outputs and InitialUnknowns in Initialization Mode", p.get_status(exposed)[0])
         record("fmi2ExitInitializationMode", p.call(s.exitInitializationMode))
         for k in range(STEPS):
             record(f"fmi2Set* inputs before step {k}", max(p.excite(k), default=0))

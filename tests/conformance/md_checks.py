@@ -73,12 +73,16 @@ def initial_and_start(fmu):
             continue  # an illegal combination: reported by causality_variability
         _, allowed = rule
         if "initial" in v.given and v.given["initial"] not in allowed:
+            if not allowed:
+                problems.append(f'{v.where()}: causality="{v.causality}" must not have an initial attribute')
+                continue
             problems.append(f'{v.where()}: initial="{v.given["initial"]}" is not allowed for '
                             f'causality="{v.causality}", variability="{v.variability}"')
             continue
-        needs_start = v.initial in ("exact", "approx") and v.type is not None
+        needs_start = (v.initial in ("exact", "approx") or v.causality == "input") and v.type is not None
         if needs_start and v.start is None:
-            problems.append(f'{v.where()}: initial="{v.initial}" needs a start value')
+            why = "an input" if v.causality == "input" else f'initial="{v.initial}"'
+            problems.append(f'{v.where()}: {why} needs a start value')
         if v.initial == "calculated" and v.start is not None:
             problems.append(f'{v.where()}: initial="calculated" must not have a start value')
         if v.causality == "independent" and v.start is not None:
@@ -191,12 +195,44 @@ def dependencies(fmu):
     return from_problems(problems)
 
 
-def structure_sorted(fmu):
+def initial_unknowns_sorted(fmu):
+    """2.2.8: InitialUnknowns ordered by ScalarVariable index, no duplicates (the order of
+    Outputs and Derivatives is the exporting tool's choice, so it is not checked)."""
+    idx = [int(u.get("index", 0)) for u in fmu.unknowns("InitialUnknowns")]
+    if idx != sorted(set(idx)):
+        return failed(f"ModelStructure/InitialUnknowns indices {idx} are not in ascending order without duplicates")
+    return passed()
+
+
+def dependency_knowns(fmu):
+    """2.2.8: the knowns a dependency may name. Outputs, Derivatives: inputs, continuous-time
+    states, the independent variable (and tunable parameters, which the output function's
+    arguments include; "dependencies of variables that are fixed ... are not shown").
+    InitialUnknowns: inputs, initial="exact" variables, the independent variable. For CS,
+    Derivatives are ignored unless providesDirectionalDerivative is true."""
+    states = set()
+    for u in fmu.unknowns("Derivatives"):
+        der = fmu.by_index(int(u.get("index", 0)))
+        if der is not None and str(der.attrs.get("derivative", "")).isdigit():
+            states.add(int(der.attrs["derivative"]))
+    kinds = ["Outputs", "InitialUnknowns"] + (["Derivatives"] if fmu.flag("providesDirectionalDerivative") else [])
     problems = []
-    for kind in ("Outputs", "Derivatives", "InitialUnknowns"):
-        idx = [int(u.get("index", 0)) for u in fmu.unknowns(kind)]
-        if idx != sorted(idx):
-            problems.append(f"ModelStructure/{kind} indices {idx} are not in ascending order")
+    for kind in kinds:
+        for u in fmu.unknowns(kind):
+            for i in [int(x) for x in (u.get("dependencies") or "").split() if x.isdigit()]:
+                known = fmu.by_index(i)
+                if known is None:
+                    continue  # reported by md.dependencies
+                if kind == "InitialUnknowns":
+                    ok = known.causality in ("input", "independent") or known.initial == "exact"
+                    what = 'an input, an initial="exact" variable or the independent variable'
+                else:
+                    ok = known.causality in ("input", "independent") or i in states or (
+                        known.causality == "parameter" and known.variability == "tunable")
+                    what = "an input, a continuous-time state, a tunable parameter or the independent variable"
+                if not ok:
+                    problems.append(f"{kind}/Unknown index={u.get('index')} (line {u.sourceline}) depends on "
+                                    f'{known.where()} ({known.causality}, {known.variability}), which is not {what}')
     return from_problems(problems)
 
 
@@ -270,8 +306,9 @@ CHECKS = [
     _c("md.value_references", R, "2.2.7 valueReference", "every variable has a value reference", value_references),
     _c("md.outputs_initial_unknowns", R, "2.2.8 ModelStructure Outputs, InitialUnknowns", "Outputs and InitialUnknowns complete", outputs_and_initial_unknowns),
     _c("md.dependencies", R, "2.2.8 ModelStructure dependencies, dependenciesKind", "dependencies consistent", dependencies),
+    _c("md.initial_unknowns_order", R, "2.2.8 ModelStructure InitialUnknowns (ordered by index)", "InitialUnknowns in index order", initial_unknowns_sorted),
     _c("md.default_experiment", R, "2.2.5 DefaultExperiment", "DefaultExperiment attributes valid", default_experiment_valid),
-    _c("md.structure_sorted", REC, "2.2.8 ModelStructure (ordered lists)", "ModelStructure lists in index order", structure_sorted),
+    _c("md.dependency_knowns", REC, "2.2.8 ModelStructure dependencies (which knowns)", "dependencies name only knowns", dependency_knowns),
     _c("md.interface_units", REC, "2.2.3 unit (optional)", "Real inputs and outputs declare a unit", interface_units),
     _c("md.every_real_unit", H, "house: a unit on every Real", "every Real variable has a unit", every_real_has_unit),
     _c("md.step_size", H, "house: DefaultExperiment stepSize declared", "the base step is declared", step_size_declared),

@@ -34,8 +34,8 @@ INITIAL = {
     ("parameter", "tunable"): ("exact", {"exact"}),
     ("calculatedParameter", "fixed"): ("calculated", {"calculated", "approx"}),
     ("calculatedParameter", "tunable"): ("calculated", {"calculated", "approx"}),
-    ("input", "discrete"): ("exact", {"exact"}),
-    ("input", "continuous"): ("exact", {"exact"}),
+    ("input", "discrete"): (None, set()),  # (D): no initial attribute, a start value
+    ("input", "continuous"): (None, set()),
     ("output", "constant"): ("exact", {"exact"}),
     ("output", "discrete"): ("calculated", {"calculated", "exact", "approx"}),
     ("output", "continuous"): ("calculated", {"calculated", "exact", "approx"}),

@@ -78,3 +78,10 @@ def as_json(reports: dict, level: Level) -> str:
                                        "summary": summary(findings, level),
                                        "findings": [asdict(f) for f in findings]}
                                 for name, findings in reports.items()}}, indent=1)
+
+
+def catalogue(checks=ALL_CHECKS) -> str:
+    """The checks as a Markdown table: id, level, what, FMI 2.0 section."""
+    rows = ["| check | level | what | section |", "|---|---|---|---|"]
+    rows += [f"| `{c.id}` | {c.level.name} | {c.title} | {c.section} |" for c in checks]
+    return "\n".join(rows)

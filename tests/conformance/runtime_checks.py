@@ -195,12 +195,12 @@ def illegal_check(probe: str):
 
 ILLEGAL_SECTIONS = {
     "doStep before initialisation": "4.2.4 state machine (fmi2DoStep only in Step Complete)",
-    "h = 0": "4.2.1 fmi2DoStep (communicationStepSize > 0)",
-    "h < 0": "4.2.1 fmi2DoStep (communicationStepSize > 0)",
-    "time gap": "4.2.1 fmi2DoStep (currentCommunicationPoint = previous point + step)",
+    "h = 0": "4.2.2 fmi2DoStep (communicationStepSize must be > 0.0)",
+    "h < 0": "4.2.2 fmi2DoStep (communicationStepSize must be > 0.0)",
+    "time gap": "4.2.2 fmi2DoStep (communication point consistent with the FMU state)",
     "set output": "4.2.4 state machine (fmi2Set* after init: inputs, tunable parameters)",
     "set fixed parameter after init": "4.2.4 state machine (fixed parameters only before init)",
-    "bad value reference": "2.1.7 getting and setting variable values",
+    "bad value reference": "2.1.7 fmi2Set* (value references of the modelDescription)",
     "NaN input": "robustness: a non-finite input value",
 }
 assert set(ILLEGAL_SECTIONS) == set(ILLEGAL) and set(NEEDS) <= set(ILLEGAL)

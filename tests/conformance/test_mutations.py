@@ -86,7 +86,7 @@ def test_guid_the_binary_refuses_fails_instantiation_at_required_level(plant, tm
 
 TINY_CHECKS = ["run.legal_sequence", "run.finite_outputs", "state.get_set", "state.serialize"]
 TINY_MUTANTS = {
-    "state_machine": {"run.legal_sequence": (Level.required, r"fmi2Get\* in Initialization Mode answered fmi2Fatal")},
+    "state_machine": {"run.legal_sequence": (Level.required, r"fmi2Get\* of outputs and InitialUnknowns in Initialization Mode answered fmi2Fatal")},
     "nan_output": {"run.finite_outputs": (Level.house, r"output y = nan after doStep 1 answered fmi2OK")},
     "state_lossy": {"state.get_set": (Level.required, r"replay from the restored state differs"),
                     "state.serialize": (Level.required, r"replays differently")},
