@@ -14,12 +14,13 @@ Every check that loads an FMU does so in a fresh interpreter (``support.run_pyth
 from __future__ import annotations
 
 import json
+import warnings
 from functools import lru_cache
 from pathlib import Path
 
 import pytest
 
-from levels import FAIL, SKIP, Level, run_check
+from levels import FAIL, SKIP, Level, describe, run_check
 from model import FmuFile
 
 HERE = Path(__file__).resolve().parent
@@ -81,26 +82,30 @@ def _fmu_file(path: str) -> FmuFile:
 
 
 @pytest.fixture
-def conformance(request, fmu_path):
-    """``conformance(check)`` runs one check on the FMU under test and judges it at the run's level."""
-    level = selected_level(request.config)
+def conformance_level(request) -> Level:
+    """The level whose findings fail this run (``--level``, ``--strict``, else the default)."""
+    return selected_level(request.config)
 
-    def judge(check):
+
+@pytest.fixture
+def conformance(request, fmu_path, conformance_level):
+    """``conformance(check)`` runs one check on the FMU under test and returns its result.
+
+    The result is recorded for the summary line; a skip skips the test; a failure above the
+    run's level is reported as a :class:`ConformanceFinding` warning (the test then asserts
+    nothing more about it: :func:`assert_conforms` lets it pass)."""
+    def run(check):
         result = run_check(check, _fmu_file(str(fmu_path)))
         request.node.user_properties.append(("conformance", json.dumps(
             {"fmu": fmu_path.stem, "check": check.id, "level": check.level.name,
              "outcome": result.outcome, "reason": result.reason})))
-        text = f"[{check.level.name}] {check.id} ({check.section}): {result.reason}"
         if result.outcome == SKIP:
-            pytest.skip(text)
-        if result.outcome == FAIL:
-            if check.level <= level:
-                pytest.fail(text, pytrace=False)
-            import warnings
-            warnings.warn(ConformanceFinding(f"{fmu_path.stem}: {text}"), stacklevel=2)
+            pytest.skip(describe(check, result))
+        if result.outcome == FAIL and check.level > conformance_level:
+            warnings.warn(ConformanceFinding(f"{fmu_path.stem}: {describe(check, result)}"), stacklevel=2)
         return result
 
-    return judge
+    return run
 
 
 def pytest_runtest_logreport(report) -> None:

@@ -202,16 +202,20 @@ ILLEGAL = {
 }
 """name -> (initialise first, call): each call is illegal and must be refused."""
 
-NEEDS = {"set output": lambda p: bool(p.of("output", ("Real", "Integer", "Boolean"))),
+NEEDS = {"set output": lambda p: bool(p.of("output", ("Real", "Integer", "Boolean"))),  # and what is missing:
          "set fixed parameter after init": lambda p: bool(p.of("parameter", ("Real", "Integer", "Boolean", "String"), "fixed")),
          "NaN input": lambda p: bool(p.of("input"))}
+
+
+NEEDED = {"set output": "Real/Integer/Boolean output",
+          "set fixed parameter after init": "fixed parameter", "NaN input": "Real input"}
 
 
 def illegal_call(fmu: str, name: str) -> dict:
     """Run one probe: the refused call's status, the messages, then reset and recover."""
     p = Probe(fmu, "probe", logging=False)
     if name in NEEDS and not NEEDS[name](p):
-        return {"skip": f"the FMU has no variable for '{name}'"}
+        return {"skip": f"the FMU has no {NEEDED[name]} for '{name}'"}
     initialise, probe = ILLEGAL[name]
     if initialise:
         assert p.init() == [0, 0, 0], p.messages

@@ -108,3 +108,8 @@ def run_check(check: Check, fmu) -> Result:
     if not isinstance(result, Result):
         raise TypeError(f"check {check.id} returned {result!r}, not a Result")
     return result
+
+
+def describe(check: Check, result: Result) -> str:
+    """One line for a test report: level, check, section, reason."""
+    return f"[{check.level.name}] {check.id} ({check.section}): {result.reason}"

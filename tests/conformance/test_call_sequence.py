@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import pytest
 
+from levels import PASS, describe
 from runtime_checks import CHECKS
 
 pytestmark = pytest.mark.fmu
@@ -14,6 +15,6 @@ SEQUENCE = [c for c in CHECKS if c.group == "sequence"]
 
 
 @pytest.mark.parametrize("check", SEQUENCE, ids=[c.id for c in SEQUENCE])
-def test_call_sequence_check(conformance, check):
+def test_call_sequence_check(conformance, conformance_level, check):
     result = conformance(check)
-    assert result.outcome in ("pass", "fail")
+    assert result.outcome == PASS or check.level > conformance_level, describe(check, result)
