@@ -57,3 +57,12 @@ def test_bad_usage_exits_2_with_a_message(tmp_path):
     proc = cli(tmp_path / "missing.fmu")
     assert proc.returncode == 2 and "no such FMU file" in proc.stderr
     assert cli(tmp_path / "missing.fmu", "--checks", "nothing.*").returncode == 2
+
+
+def test_docs_catalogue_is_the_registry():
+    """docs/conformance.md's table of checks is what `--list` prints, row for row."""
+    from report import ALL_CHECKS, catalogue
+    doc = (ROOT / "docs" / "conformance.md").read_text()
+    assert catalogue(ALL_CHECKS) in doc
+    proc = cli("--list")
+    assert proc.returncode == 0 and proc.stdout.strip() == catalogue(ALL_CHECKS)
