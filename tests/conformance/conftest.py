@@ -9,7 +9,7 @@ run's level fails its test; a finding above it is reported as a ``ConformanceFin
 and counted in the summary line, and the test passes. The project's own FMUs run at ``house``.
 
 Every check that loads an FMU does so in a fresh interpreter (``support.run_python``) through
-``harness.py``; pytest's own process only reads modelDescriptions.
+``harness.py`` and ``scenarios.py``; pytest's own process only reads modelDescriptions.
 """
 from __future__ import annotations
 

@@ -126,7 +126,7 @@ def units_defined(fmu):
 
 
 def value_references(fmu):
-    """Every variable has a valueReference; equal references only within one base type (aliases)."""
+    """Every variable has an unsigned integer valueReference (equal ones are aliases, allowed)."""
     problems = []
     for v in fmu.variables:
         if v.vr is None:
