@@ -6,6 +6,7 @@ own process.
 """
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -33,3 +34,27 @@ def fmu_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("fmus")
     _build(out)
     return out
+
+
+# ------------------------------------------------------------------ conformance summary line
+# The conformance tests (tests/conformance/conftest.py) record each check's finding in the
+# test's user_properties; they reach this process also from xdist workers.
+_CONFORMANCE: list = []
+
+
+def pytest_runtest_logreport(report) -> None:
+    if report.when == "call":
+        _CONFORMANCE.extend(json.loads(v) for k, v in report.user_properties if k == "conformance")
+
+
+def pytest_terminal_summary(terminalreporter, config) -> None:
+    if not _CONFORMANCE:
+        return
+    levels = sorted({(f["rank"], f["level"]) for f in _CONFORMANCE})
+    counts = ", ".join(f"{sum(f['outcome'] == 'fail' and f['level'] == name for f in _CONFORMANCE)} {name} finding(s)"
+                       for _, name in levels)
+    run_levels = "/".join(sorted({f["run_level"] for f in _CONFORMANCE}))
+    fmus = {f["fmu"] for f in _CONFORMANCE}
+    failing = sum(f["fails_run"] for f in _CONFORMANCE)
+    terminalreporter.write_line(f"conformance (level {run_levels}, {len(fmus)} FMU(s), "
+                                f"{len(_CONFORMANCE)} checks): {counts}; {failing} fail this run")

@@ -7,6 +7,7 @@
 Every check is tagged required / recommended / house (``levels.py``). A failure at or below the
 run's level fails its test; a finding above it is reported as a ``ConformanceFinding`` warning
 and counted in the summary line, and the test passes. The project's own FMUs run at ``house``.
+The summary line is written by ``tests/conftest.py`` (loaded in pytest-xdist's controller too).
 
 Every check that loads an FMU does so in a fresh interpreter (``support.run_python``) through
 ``harness.py`` and ``scenarios.py``; pytest's own process only reads modelDescriptions.
@@ -25,7 +26,6 @@ from model import FmuFile
 
 HERE = Path(__file__).resolve().parent
 PROJECT_FMUS = ("SupercavPlant", "QMMController")
-_FINDINGS: list = []
 
 
 class ConformanceFinding(UserWarning):
@@ -98,7 +98,9 @@ def conformance(request, fmu_path, conformance_level):
         result = run_check(check, _fmu_file(str(fmu_path)))
         request.node.user_properties.append(("conformance", json.dumps(
             {"fmu": fmu_path.stem, "check": check.id, "level": check.level.name,
-             "outcome": result.outcome, "reason": result.reason})))
+             "rank": int(check.level), "outcome": result.outcome, "reason": result.reason,
+             "run_level": conformance_level.name,
+             "fails_run": result.outcome == FAIL and check.level <= conformance_level})))
         if result.outcome == SKIP:
             pytest.skip(describe(check, result))
         if result.outcome == FAIL and check.level > conformance_level:
@@ -106,21 +108,3 @@ def conformance(request, fmu_path, conformance_level):
         return result
 
     return run
-
-
-def pytest_runtest_logreport(report) -> None:
-    if report.when == "call":
-        _FINDINGS.extend(json.loads(v) for k, v in report.user_properties if k == "conformance")
-
-
-def pytest_terminal_summary(terminalreporter, config) -> None:
-    if not _FINDINGS:
-        return
-    level = selected_level(config)
-    counts = {name: sum(f["outcome"] == FAIL and f["level"] == name for f in _FINDINGS) for name in Level.__members__}
-    fmus = sorted({f["fmu"] for f in _FINDINGS})
-    failing = sum(counts[name] for name in Level.__members__ if Level[name] <= level)
-    terminalreporter.write_line(
-        f"conformance (level {level.name}, {len(fmus)} FMU(s), {len(_FINDINGS)} checks): "
-        + ", ".join(f"{counts[n]} {n} finding(s)" for n in Level.__members__)
-        + f"; {failing} fail this run")
