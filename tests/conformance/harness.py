@@ -221,6 +221,8 @@ def illegal_call(fmu: str, name: str) -> dict:
         assert p.init() == [0, 0, 0], p.messages
     status = probe(p)
     logged = p.errors()
+    if status >= 4:  # after fmi2Fatal no call is allowed (2.1.3): no recovery, no free
+        return {"status": status, "logged": logged, "recovery": []}
     recovery = [p.call(p.slave.reset)] + p.init() + [p.step()]
     p.close()
     return {"status": status, "logged": logged, "recovery": recovery}

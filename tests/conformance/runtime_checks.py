@@ -186,7 +186,7 @@ def illegal_check(probe: str):
             problems.append(f"{probe}: refused without a logged reason (logging was off)")
         if any(m[0] >= 4 for m in out["logged"]):
             problems.append(f"{probe}: a message of status fmi2Fatal: {out['logged']}")
-        if out["recovery"] != [0, 0, 0, 0, 0]:
+        if out["status"] < 4 and out["recovery"] != [0, 0, 0, 0, 0]:
             problems.append(f"fmi2Reset, init and a step after it answered {out['recovery']} (want all fmi2OK)")
         return from_problems(problems)
     run.__name__ = f"illegal_{probe}"
@@ -203,7 +203,8 @@ ILLEGAL_SECTIONS = {
     "bad value reference": "2.1.7 fmi2Set* (value references of the modelDescription)",
     "NaN input": "robustness: a non-finite input value",
 }
-assert set(ILLEGAL_SECTIONS) == set(ILLEGAL) and set(NEEDS) <= set(ILLEGAL)
+if set(ILLEGAL_SECTIONS) != set(ILLEGAL) or not set(NEEDS) <= set(ILLEGAL):
+    raise RuntimeError("harness.ILLEGAL, NEEDS and ILLEGAL_SECTIONS name different probes")
 
 
 def _slug(probe: str) -> str:
