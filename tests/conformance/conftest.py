@@ -10,7 +10,7 @@ and counted in the summary line, and the test passes. The project's own FMUs run
 The summary line is written by ``tests/conftest.py`` (loaded in pytest-xdist's controller too).
 
 Every check that loads an FMU does so in a fresh interpreter (``support.run_python``) through
-``harness.py`` and ``scenarios.py``; pytest's own process only reads modelDescriptions.
+``harness.py`` and ``runtime_scenarios.py``; pytest's own process only reads modelDescriptions.
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Runtime checks: FMI calls on a loaded binary, each scenario in a fresh interpreter.
 
-The scenarios live in ``scenarios.py`` (run in the subprocess); the functions here read their
+The scenarios live in ``runtime_scenarios.py`` (run in the subprocess); the functions here read their
 plain-data answers and decide. A crashed subprocess (segfault, abort, timeout) is a failed check
 whose reason is the exit status and the last lines of its output. Scenario answers are cached per
 (FMU, scenario) in this process, so checks that read the same run do not repeat it.
@@ -29,7 +29,7 @@ class ScenarioFailed(Exception):
 
 @lru_cache(maxsize=256)
 def _scenario(name: str, fmu: str, *args: str):
-    code = harness_code("from scenarios import SCENARIOS\nemit(SCENARIOS[sys.argv[1]](*sys.argv[2:]))")
+    code = harness_code("from runtime_scenarios import SCENARIOS\nemit(SCENARIOS[sys.argv[1]](*sys.argv[2:]))")
     try:
         proc = run_python(code, name, fmu, *args, timeout=600)
     except subprocess.TimeoutExpired:
