@@ -17,6 +17,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
 from fmpy.logging import addLoggerProxy
+from model import FmuFile, experiment
 
 # Outputs that measure wall-clock time and may differ between two identical runs.
 NONDETERMINISTIC = ("solve_time",)
@@ -56,9 +57,8 @@ class Probe:
                                modelIdentifier=self.md.coSimulation.modelIdentifier,
                                instanceName=name)
         self.slave.instantiate(loggingOn=logging, callbacks=self.callbacks)
-        experiment = self.md.defaultExperiment
-        self.t0 = float(experiment.startTime or 0.0) if experiment else 0.0
-        self.h = float(experiment.stepSize) if experiment and experiment.stepSize else 1e-3
+        chosen = experiment(FmuFile(fmu))  # absent startTime / stepSize: the standard's reading
+        self.t0, self.h = chosen["start"], chosen["step"]
         self.t = self.t0
         self.vars = list(self.md.modelVariables)
 
@@ -103,6 +103,18 @@ class Probe:
         self.t = self.t0
         return [self.call(s.setupExperiment, None, self.t0), self.call(s.enterInitializationMode),
                 self.call(s.exitInitializationMode)]
+
+    def get_status(self, variables) -> tuple:
+        """(status, values) of one fmi2Get* per variable; values None where refused."""
+        worst, out = 0, []
+        for var in variables:
+            getter = {"Real": self.slave.getReal, "Integer": self.slave.getInteger,
+                      "Boolean": self.slave.getBoolean}[var.type]
+            try:
+                out.append(getter([var.valueReference])[0])
+            except FMICallException as exc:
+                worst, out = max(worst, int(exc.status)), out + [None]
+        return worst, out
 
     def excite(self, k: int) -> list:
         """Set every Real input to start + 0.01 sin(0.7 k + i), kept within min/max."""
@@ -190,21 +202,27 @@ ILLEGAL = {
 }
 """name -> (initialise first, call): each call is illegal and must be refused."""
 
-NEEDS = {"set output": lambda p: bool(p.of("output", ("Real", "Integer", "Boolean"))),
+NEEDS = {"set output": lambda p: bool(p.of("output", ("Real", "Integer", "Boolean"))),  # and what is missing:
          "set fixed parameter after init": lambda p: bool(p.of("parameter", ("Real", "Integer", "Boolean", "String"), "fixed")),
          "NaN input": lambda p: bool(p.of("input"))}
+
+
+NEEDED = {"set output": "Real/Integer/Boolean output",
+          "set fixed parameter after init": "fixed parameter", "NaN input": "Real input"}
 
 
 def illegal_call(fmu: str, name: str) -> dict:
     """Run one probe: the refused call's status, the messages, then reset and recover."""
     p = Probe(fmu, "probe", logging=False)
     if name in NEEDS and not NEEDS[name](p):
-        return {"skip": f"the FMU has no variable for '{name}'"}
+        return {"skip": f"the FMU has no {NEEDED[name]} for '{name}'"}
     initialise, probe = ILLEGAL[name]
     if initialise:
         assert p.init() == [0, 0, 0], p.messages
     status = probe(p)
     logged = p.errors()
+    if status >= 4:  # after fmi2Fatal no call is allowed (2.1.3): no recovery, no free
+        return {"status": status, "logged": logged, "recovery": []}
     recovery = [p.call(p.slave.reset)] + p.init() + [p.step()]
     p.close()
     return {"status": status, "logged": logged, "recovery": recovery}
