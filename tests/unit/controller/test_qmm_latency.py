@@ -217,11 +217,15 @@ def test_latency1_member_contains_xi_recomputed_from_the_plant(des):
 
 
 def test_command_latency_zero_reproduces_the_plain_mode_bit_for_bit():
-    plain = QMMController(ControllerSettings())
-    ref = closed_loop(plain, make_plant(1.0), 1.0, 1.0)
+    """Gauss-Seidel, command_latency 0: the commands of the mode alone, and on the paper's step
+    those of the previous default (realtime) too."""
+    ref = closed_loop(QMMController(ControllerSettings()), make_plant(1.0), 1.0, 1.0)
+    old = closed_loop(QMMController(ControllerSettings(mode="realtime")), make_plant(1.0), 1.0, 1.0)
     ctl, run = _loop(0, T=1.0, command_latency="0")
     np.testing.assert_array_equal(run.u, ref.u)
     np.testing.assert_array_equal(run.status, ref.status)
+    np.testing.assert_array_equal(run.u, old.u)
+    assert np.all(run.status == 0)
 
 
 def test_a_fixed_latency_the_loop_contradicts_is_flagged():
