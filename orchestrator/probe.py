@@ -27,6 +27,7 @@ import fmpy
 
 from .errors import FmuLoadError
 from .fmu import open_slaves
+from .logfiles import file_handler, log_handlers
 from .master import Master, StopInfo
 from .plan import RunPlan
 
@@ -95,34 +96,17 @@ class _Errors(logging.Handler):
 def _fmu_logs(folder: Path, plan: RunPlan, errors: dict[str, list[str]]) -> Iterator[None]:
     """Every FMU logger to ``<folder>/<instance>.log`` only (not to the console), the captured
     stderr to ``probe.log``; Error/Fatal messages also into ``errors``."""
-    fmt = logging.Formatter("%(asctime)s %(levelname)-8s %(name)s: %(message)s")
     targets = [(logging.getLogger(f"orchestrator.fmu.{f.instance}"), folder / f"{f.instance}.log")
                for f in plan.fmus] + [(logging.getLogger("orchestrator.fmu.stderr"),
                                        folder / "probe.log")]
-    handlers: list[tuple[logging.Logger, logging.Handler]] = []
-    propagate = {}
+    pairs = []
     for logger, path in targets:
-        handler = logging.FileHandler(path, encoding="utf-8")
-        handler.setFormatter(fmt)
-        handler.setLevel(logging.DEBUG)
         logger.setLevel(logging.DEBUG)
-        logger.addHandler(handler)
-        handlers.append((logger, handler))
-        propagate[logger] = logger.propagate
-        logger.propagate = False
-    for f in plan.fmus:
-        logger = logging.getLogger(f"orchestrator.fmu.{f.instance}")
-        collector = _Errors(f.instance, errors)
-        logger.addHandler(collector)
-        handlers.append((logger, collector))
-    try:
+        pairs.append((logger, file_handler(path)))
+    with log_handlers(pairs, isolate=True), \
+            log_handlers([(logging.getLogger(f"orchestrator.fmu.{f.instance}"),
+                           _Errors(f.instance, errors)) for f in plan.fmus]):
         yield
-    finally:
-        for logger, handler in handlers:
-            logger.removeHandler(handler)
-            handler.close()
-        for logger, value in propagate.items():
-            logger.propagate = value
 
 
 def missing_binaries(plan: RunPlan) -> list[str]:

@@ -23,6 +23,7 @@ from .checks import build_plan
 from .errors import OutputExistsError
 from .fmu import open_slaves
 from .master import Master, Observer, RunOutcome
+from .logfiles import file_handler, log_handlers
 from .metrics import (STEP_RESPONSE_KEYS, compute_segments, core_metrics, end_reason,
                       null_reasons, segment_starts)
 from .observers import ProgressBar, RealtimePacer
@@ -113,24 +114,12 @@ def claim_output(out: Path, plan: RunPlan, force: bool) -> None:
 @contextlib.contextmanager
 def _log_files(out: Path, plan: RunPlan) -> Iterator[None]:
     """Route the orchestrator's log to ``orchestrator.log`` and each FMU's to ``<inst>.log``."""
-    fmt = logging.Formatter("%(asctime)s %(levelname)-8s %(name)s: %(message)s")
-    handlers: list[tuple[logging.Logger, logging.Handler]] = []
     root = logging.getLogger("orchestrator")
     root.setLevel(logging.DEBUG)
     targets = [(root, out / RUN_LOG)] + [(logging.getLogger(f"orchestrator.fmu.{f.instance}"),
                                           out / f"{f.instance}.log") for f in plan.fmus]
-    for logger, path in targets:
-        handler = logging.FileHandler(path, encoding="utf-8")
-        handler.setFormatter(fmt)
-        handler.setLevel(logging.DEBUG)
-        logger.addHandler(handler)
-        handlers.append((logger, handler))
-    try:
+    with log_handlers([(logger, file_handler(path)) for logger, path in targets]):
         yield
-    finally:
-        for logger, handler in handlers:
-            logger.removeHandler(handler)
-            handler.close()
 
 
 def _signals(plan: RunPlan, table: Table) -> dict[str, Any]:

@@ -142,3 +142,23 @@ def closed_loop(ctl, plant, z_target: float, T: float, z_limit: float = 100.0,
             return Run(t[:k + 1], X[:k + 1], U[:k + 1], S[:k + 1], C[:k + 1], Z[:k + 1],
                        results)
     return Run(t, X, U, S, C, Z, results)
+
+
+def normalised_min_eig(M: np.ndarray) -> float:
+    """Smallest eigenvalue of ``D^-1/2 M D^-1/2`` with ``D = diag(M)`` (symmetrised); written
+    here again so the tests do not reuse the controller's own check."""
+    M = 0.5 * (M + M.T)
+    d = np.sqrt(np.abs(np.diag(M)))
+    d[d == 0] = 1.0
+    return float(np.linalg.eigvalsh(M / np.outer(d, d))[0])
+
+
+def worst_set_lmi(Q, Y, X, rho, models, margins) -> float:
+    """Smallest normalised eigenvalue over the decay LMI at every vertex ``(A, B)``, the input
+    LMI, ``Q`` itself and the bound ``X_cc <= margin_c^2`` of one augmented set."""
+    worst = normalised_min_eig(Q)
+    for A, B in models:
+        M = A @ Q + B @ Y
+        worst = min(worst, normalised_min_eig(np.block([[rho**2 * Q, M.T], [M, Q]])))
+    worst = min(worst, normalised_min_eig(np.block([[X, Y], [Y.T, Q]])))
+    return min(worst, float(np.min(margins**2 - np.diag(X)) / np.min(margins**2)))

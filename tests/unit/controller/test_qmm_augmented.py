@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from qmm_harness import closed_loop, make_plant
+from qmm_harness import worst_set_lmi as _worst_lmi
 from support import load_tool
 from scv_qmm import ControllerSettings, QMMController, SettingsError, Status
 from scv_qmm import augmented as aug
@@ -34,14 +35,6 @@ DESIGN_FILES = sorted(p for p in aug.DATA_DIR.glob("augmented_*.npz")
 POLYTOPES = [p.stem.split("_", 1)[1] for p in DESIGN_FILES]
 
 
-def _nmin(M: np.ndarray) -> float:
-    """Smallest eigenvalue of ``D^-1/2 M D^-1/2`` with ``D = diag(M)`` (symmetrised)."""
-    M = 0.5 * (M + M.T)
-    d = np.sqrt(np.abs(np.diag(M)))
-    d[d == 0] = 1.0
-    return float(np.linalg.eigvalsh(M / np.outer(d, d))[0])
-
-
 def _augmented(Phi, Gd, G):
     """``A_a, B_a`` of one vertex, written out again (16 states, delay 3)."""
     n = 16
@@ -50,16 +43,6 @@ def _augmented(Phi, Gd, G):
     for i in range(3):
         A[4 * (i + 1):4 * (i + 2), 4 * i:4 * (i + 1)] = np.eye(4)
     return A, B
-
-
-def _worst_lmi(Q, Y, X, rho, models, margins) -> float:
-    """Smallest normalised eigenvalue over the decay, input and bound conditions of one set."""
-    worst = _nmin(Q)
-    for A, B in models:
-        M = A @ Q + B @ Y
-        worst = min(worst, _nmin(np.block([[rho**2 * Q, M.T], [M, Q]])))
-    worst = min(worst, _nmin(np.block([[X, Y], [Y.T, Q]])))
-    return min(worst, float(np.min(margins**2 - np.diag(X)) / np.min(margins**2)))
 
 
 @pytest.fixture(scope="module", params=POLYTOPES)

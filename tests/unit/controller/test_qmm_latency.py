@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from qmm_harness import closed_loop, make_plant
+from qmm_harness import worst_set_lmi as _worst
 from scv_qmm import ControllerSettings, QMMController, SettingsError, Status
 from scv_qmm import augmented as aug
 from scv_qmm.latency import LatencyDetector, LatencyVotes
@@ -28,13 +29,6 @@ U20 = np.deg2rad(20.0)
 LAT1 = aug.design_path("hull", latency=1)
 
 
-def _nmin(M: np.ndarray) -> float:
-    M = 0.5 * (M + M.T)
-    d = np.sqrt(np.abs(np.diag(M)))
-    d[d == 0] = 1.0
-    return float(np.linalg.eigvalsh(M / np.outer(d, d))[0])
-
-
 def _latency1_model(Phi, Gd, G):
     """``A_a, B_a`` with xi = [x(k); x(k-1); x(k-2); x(k-3); u(k-1)], written out again."""
     A, B = np.zeros((18, 18)), np.zeros((18, 2))
@@ -43,15 +37,6 @@ def _latency1_model(Phi, Gd, G):
         A[4 * (i + 1):4 * (i + 2), 4 * i:4 * (i + 1)] = np.eye(4)
     B[16:] = np.eye(2)                                     # the new u(k-1) is u(k)
     return A, B
-
-
-def _worst(Q, Y, X, rho, models, margins) -> float:
-    worst = _nmin(Q)
-    for A, B in models:
-        M = A @ Q + B @ Y
-        worst = min(worst, _nmin(np.block([[rho**2 * Q, M.T], [M, Q]])))
-    worst = min(worst, _nmin(np.block([[X, Y], [Y.T, Q]])))
-    return min(worst, float(np.min(margins**2 - np.diag(X)) / np.min(margins**2)))
 
 
 @pytest.fixture(scope="module")
