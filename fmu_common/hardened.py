@@ -28,9 +28,11 @@ import base64
 import enum
 import json
 import math
+import os
 import sys
 import traceback
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Optional
 
 from pythonfmu import Fmi2Slave
@@ -93,6 +95,32 @@ class VarSpec:
     choices: tuple = field(default=())
 
 
+def bind_packages(resources: Optional[Path]) -> list[str]:
+    """Let the packages of this FMU already in ``sys.modules`` import from ``resources`` too.
+
+    pythonfmu FMUs share the host's module cache: a package imported by an earlier instance
+    keeps the ``__path__`` of that instance's extraction folder, which the host may have
+    deleted since (``fmpy.simulate_fmu`` does). A submodule imported lazily later (a mode's
+    own module) would then not be found. Every package folder shipped in ``resources`` is put
+    first on its package's ``__path__`` (folders that no longer exist are dropped, those of
+    other live instances kept), so imports resolve in a folder that exists. Returns the names of
+    the packages rebound.
+    """
+    if resources is None or not resources.is_dir():
+        return []
+    bound = []
+    for entry in sorted(resources.iterdir()):
+        module = sys.modules.get(entry.name)
+        path = getattr(module, "__path__", None)
+        if path is None or not (entry / "__init__.py").is_file():
+            continue
+        here = str(entry)
+        kept = [p for p in list(path) if p != here and os.path.isdir(p)]
+        module.__path__ = [here] + kept
+        bound.append(entry.name)
+    return bound
+
+
 _KINDS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _PY_TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
@@ -111,6 +139,9 @@ class HardenedSlave(Fmi2Slave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
+        self.resource_dir: Optional[Path] = Path(self.resources) if self.resources else None
+        """This instance's resources folder (from its ``fmuResourceLocation``), or None."""
+        bind_packages(self.resource_dir)
         self._phase = Phase.INSTANTIATED
         self._time = 0.0
         self._step_index = 0

@@ -19,6 +19,7 @@ status BAD_INPUT (never NaN); a non-finite z_ref is refused by the Python layer.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
 
@@ -28,6 +29,7 @@ from scv_qmm_fmi.hardened import HardenedSlave as Fmi2Slave
 from scv_qmm_fmi.hardened import VarSpec
 
 import scv_qmm
+from scv_qmm.datafiles import using_data_dir
 
 _S = scv_qmm.ControllerSettings()
 _MODES = scv_qmm.settings.MODES
@@ -130,6 +132,12 @@ class QMMController(Fmi2Slave):
         super().__init__(**kwargs)
         self._ctl = None
 
+    def _own_data(self):
+        """Context reading the core's tables from this instance's resources, not the module's."""
+        if self.resource_dir is None:
+            return contextlib.nullcontext()
+        return using_data_dir(self.resource_dir / "scv_qmm" / "data")
+
     def _settings(self) -> "scv_qmm.ControllerSettings":
         values = {name: getattr(self, name) for name in _SETTING_NAMES}
         values["q1"] = (self.q1_z, self.q1_w, self.q1_theta, self.q1_q)
@@ -139,8 +147,8 @@ class QMMController(Fmi2Slave):
     def on_initialize(self) -> list:
         try:
             settings = self._settings()
-            with warnings.catch_warnings(record=True) as caught:  # e.g. a table for other settings
-                warnings.simplefilter("always")
+            with warnings.catch_warnings(record=True) as caught, self._own_data():
+                warnings.simplefilter("always")   # e.g. a table for other settings
                 self._ctl = scv_qmm.QMMController(settings)
         except (ValueError, OSError) as exc:  # SettingsError (a ValueError), shipped tables
             return [str(exc)]
@@ -178,5 +186,6 @@ class QMMController(Fmi2Slave):
 
     def restore_core_state(self, data: bytes) -> None:
         if self._ctl is None:
-            self._ctl = scv_qmm.QMMController(self._settings())
+            with self._own_data():
+                self._ctl = scv_qmm.QMMController(self._settings())
         self._ctl.set_state(data)

@@ -61,6 +61,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .certificate import normalised_min_eig
+from .datafiles import data_dir
 
 __all__ = ["FORMAT", "VERSION", "DATA_DIR", "augment", "AugmentedDesign", "load_design",
            "save_design", "design_path", "set_eigs", "NestedSets", "Selection"]
@@ -156,8 +157,12 @@ _ARRAYS = ("Q", "P", "Y", "F", "X", "rho", "tau_c", "margins", "vertices", "Phi"
 
 
 def design_path(polytope: str, folder: Path | None = None) -> Path:
-    """Shipped design file of a vertex set: ``data/augmented_<polytope>.npz``."""
-    return (DATA_DIR if folder is None else Path(folder)) / f"augmented_{polytope}.npz"
+    """Shipped design file of a vertex set: ``data/augmented_<polytope>.npz``.
+
+    ``folder`` defaults to :data:`DATA_DIR`, or to the folder of an enclosing
+    :func:`scv_qmm.datafiles.using_data_dir` (an FMU instance reading its own resources).
+    """
+    return (data_dir(DATA_DIR) if folder is None else Path(folder)) / f"augmented_{polytope}.npz"
 
 
 def save_design(des: AugmentedDesign, path: Path) -> None:

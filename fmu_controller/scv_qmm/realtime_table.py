@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .datafiles import data_dir
 from .settings import SettingsError
 
 __all__ = ["FORMAT", "TABLE_VERSION", "DESIGN_FIELDS", "DATA_DIR", "RealtimeTableError",
@@ -133,8 +134,12 @@ def design_mismatch(table: ShapeTable, settings, vertices: list) -> list[str]:
 
 
 def table_path(polytope: str) -> Path:
-    """Shipped table for a vertex set (``data/realtime_<polytope>.json``)."""
-    return DATA_DIR / f"realtime_{polytope}.json"
+    """Shipped table for a vertex set (``data/realtime_<polytope>.json``).
+
+    The folder is :data:`DATA_DIR` unless the caller runs inside
+    :func:`scv_qmm.datafiles.using_data_dir` (an FMU instance reading its own resources).
+    """
+    return data_dir(DATA_DIR) / f"realtime_{polytope}.json"
 
 
 def _hint() -> str:
