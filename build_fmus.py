@@ -43,13 +43,15 @@ class FmuRecipe:
     core: Path          # core package folder
     fmi_package: str    # import name of the vendored hardened layer
     resources: tuple = ()   # extra files or folders shipped as resources
+    variable_step: bool = True   # canHandleVariableCommunicationStepSize: any h > 0 per doStep
 
 
 RECIPES = (
     FmuRecipe("SupercavPlant", ROOT / "fmu_plant" / "scv_plant_fmu.py",
               ROOT / "fmu_plant" / "scv_plant", "scv_plant_fmi"),
+    # one controller sample per doStep: the communication step must equal Ts, so not variable
     FmuRecipe("QMMController", ROOT / "fmu_controller" / "scv_qmm_fmu.py",
-              ROOT / "fmu_controller" / "scv_qmm", "scv_qmm_fmi"),
+              ROOT / "fmu_controller" / "scv_qmm", "scv_qmm_fmi", variable_step=False),
 )
 
 # SI base-unit exponents of the units the adapters use (FMI 2.0 BaseUnit attributes).
@@ -156,7 +158,7 @@ def build_one(recipe: FmuRecipe, out_dir: Path, version: str) -> Path:
         try:
             fmu = FmuBuilder.build_FMU(script, dest=raw, project_files=project,
                                        canGetAndSetFMUstate=True, canSerializeFMUstate=True,
-                                       canHandleVariableCommunicationStepSize=True)
+                                       canHandleVariableCommunicationStepSize=recipe.variable_step)
             adapter = importlib.import_module(script.stem)
             variables = adapter.VARIABLES
         except Exception as exc:  # pythonfmu raises many kinds; report one readable line

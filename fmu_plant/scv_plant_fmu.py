@@ -8,8 +8,12 @@ Semantics
 * Inputs ``delta_f``, ``delta_c`` are held over each communication step (zero-order hold).
 * Outputs are the state at the end of the step; the planing quantities (F_p, contact, pi1, pi3,
   h_imm, alpha, Delta) are evaluated at that time with the delayed state at t - tau.
-* The internal step ``dt`` (default 0.5 ms) must divide the communication step; otherwise the
-  core adapts it to h / ceil(h / dt) for that step (see docs/plant.md), never drifting.
+* ``dt`` (default 0.5 ms) is the *maximum* internal RK4 step: a communication step ``h`` is
+  integrated in ``n = ceil(h / dt)`` equal substeps of ``h / n`` (exactly ``dt`` when ``dt``
+  divides ``h``), so every step ends exactly at ``t + h`` and any ``h > 0`` is accepted
+  (canHandleVariableCommunicationStepSize = true; see docs/plant.md). When ``dt`` does not
+  divide ``h``, the first such doStep of an instance logs a warning naming the substep used
+  (and answers fmi2Warning); later ones are not reported again.
 * Non-finite inputs are refused when set (logged, the next doStep answers fmi2Discard);
   non-physical parameters are reported at fmi2ExitInitializationMode and every doStep is
   discarded until the instance is reset.
@@ -19,6 +23,7 @@ from __future__ import annotations
 import math
 
 from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
 from scv_plant_fmi.hardened import HardenedSlave as Fmi2Slave
 from scv_plant_fmi.hardened import VarSpec
 
@@ -67,7 +72,9 @@ VARIABLES = (
     _par("w0", 0.0, "m/s", "initial vertical velocity"),
     _par("theta0", 0.0, "rad", "initial pitch angle"),
     _par("q0", 0.0, "rad/s", "initial pitch rate"),
-    _par("dt", 0.0005, "s", "internal integration step (must divide the communication step)", 0.0),
+    _par("dt", 0.0005, "s", "maximum internal RK4 step: a communication step h takes n = ceil(h/dt) "
+         "equal substeps h/n (= dt when dt divides h; a warning at the first step where it "
+         "does not)", 0.0),
     _par("u_limit", 0.0, "rad", "optional actuator limit |delta| <= u_limit; 0 = inputs applied as given", 0.0),
     VarSpec("cavitator_in_a11", "Boolean", "parameter", "fixed", True, None,
             "include the cavitator's angle of attack in A(1,1) (false: fins-only variant)"),
@@ -86,6 +93,7 @@ class SupercavPlant(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._sim = None
+        self._substep_reported = False
 
     def _params(self) -> "scv_plant.VehicleParams":
         return scv_plant.VehicleParams(
@@ -104,10 +112,23 @@ class SupercavPlant(Fmi2Slave):
                 u_limit=self.u_limit if self.u_limit > 0.0 else None)
         except scv_plant.PlantError as exc:
             return [str(exc)]
+        self._substep_reported = False
         self._publish()
         return []
 
+    def _report_substep(self, h: float) -> None:
+        """Warn once per instance when ``dt`` does not divide the communication step."""
+        n = scv_plant.substep_count(h, self.dt)
+        if self._substep_reported or math.isclose(h / n, self.dt, rel_tol=1e-9):
+            return
+        self._substep_reported = True
+        self.report(f"dt = {self.dt!r} s does not divide the communication step h = {h!r} s: "
+                    f"integrated in {n} RK4 substeps of {h / n!r} s (the largest substep <= dt "
+                    f"that divides h; docs/plant.md); later steps are not reported",
+                    Fmi2Status.warning)
+
     def on_step(self, t: float, h: float):
+        self._report_substep(h)
         try:
             self._sim.step(u=(self.delta_f, self.delta_c), h=h)
         except scv_plant.PlantError as exc:
