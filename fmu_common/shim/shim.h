@@ -80,6 +80,8 @@ typedef struct {
     fmi2DoStepTYPE *DoStep;
 } inner_api;
 
+typedef struct shim_state shim_state;   /* shim_state.c */
+
 typedef struct {
     fmi2CallbackFunctions host;      /* copy of the importer's callbacks */
     fmi2CallbackFunctions inner_cb;  /* what the inner library gets: our logger, us as env */
@@ -95,6 +97,7 @@ typedef struct {
     char **categories;
     size_t n_categories;
     fmi2Status logged;               /* worst status the inner logged during the current call */
+    shim_state *states;              /* live FMU states handed out by this instance */
 } shim_instance;
 
 /* shim_boot.c */
@@ -117,6 +120,9 @@ const char *shim_phase_name(shim_phase phase) SHIM_HIDDEN;
 const char *shim_not_settable(const shim_var *v, shim_phase phase) SHIM_HIDDEN;
 int shim_known_category(const char *category) SHIM_HIDDEN;
 char *shim_strdup(const char *text) SHIM_HIDDEN;
+
+/* shim_state.c */
+void shim_free_states(shim_instance *s) SHIM_HIDDEN;
 
 /* shim_fmi2.c */
 int shim_allowed(shim_instance *s, int mask, const char *function) SHIM_HIDDEN;

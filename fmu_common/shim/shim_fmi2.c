@@ -203,6 +203,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 void fmi2FreeInstance(fmi2Component c) {
     shim_instance *s = (shim_instance *)c;
     if (!s) return;
+    shim_free_states(s);   /* states the host did not free die with their instance */
     if (!s->inner_dead && !shim_exiting()) s->api->FreeInstance(s->inner);
     shim_count_instance(-1);
     free_instance(s);
