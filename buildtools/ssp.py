@@ -1,9 +1,13 @@
 """SSP 1.0 package of the closed loop: ``SupercavClosedLoop.ssp`` (both FMUs, connections, bindings).
 
 The package holds ``SystemStructure.ssd`` and ``resources/<Model>.fmu``. The system has no
-system-level connectors (libcosim rejects them); parameter values are inline ParameterBindings
-(libcosim applies them; fmpy.ssp ignores them), the default experiment carries the Open
-Simulation Platform annotation with the 8 ms base step that libcosim reads.
+system-level connectors (libcosim rejects them). Values are inline ParameterBindings (libcosim
+applies them to parameters and inputs, ``ssp_loader.cpp``; fmpy.ssp ignores them), and every
+bound variable is also declared as a Connector of its component with its FMI causality as the
+kind (``k_Rc``: parameter, ``z_ref``: input): an SSP tool resolves a binding against the
+component's connectors, so a binding of an undeclared variable may be dropped. The default
+experiment carries the Open Simulation Platform annotation with the 8 ms base step that libcosim
+reads.
 
 Connections (plant outputs to controller inputs and back), as documented in
 ``shared/spec/interfaces.md``::
@@ -37,7 +41,8 @@ CONNECTIONS = (
     ("controller", "delta_c", "plant", "delta_c"),
 )
 PARAMETERS = {"plant": {"k_Rc": 1.0}, "controller": {"z_ref": 1.0}}
-"""Inline parameter bindings (instance -> name -> value): nominal cavity, 1 m depth command."""
+"""Inline bindings (instance -> name -> value): nominal cavity (a parameter), 1 m depth command
+(an input: its initial value; the SSP declares both as connectors of their kind)."""
 BASE_STEP = 0.008
 STOP_TIME = 10.0
 
@@ -67,6 +72,7 @@ def _component(elements: ET.Element, name: str, model: str, variables: dict, par
         "name": name, "source": f"resources/{model}.fmu", "type": "application/x-fmu-sharedlibrary"})
     connectors = ET.SubElement(comp, _q("ssd", "Connectors"))
     used = {c[1] for c in CONNECTIONS if c[0] == name} | {c[3] for c in CONNECTIONS if c[2] == name}
+    used |= {key for key in parameters.get(name, {}) if key in variables}   # bound: declared too
     for var_name in sorted(used, key=lambda n: variables[n].valueReference):
         var = variables[var_name]
         conn = ET.SubElement(connectors, _q("ssd", "Connector"), {"name": var_name, "kind": var.causality})
