@@ -54,6 +54,22 @@ typedef enum {
 #define PH_GET (PH_INIT | PH_STEP_COMPLETE | PH_STEP_FAILED | PH_TERMINATED | PH_ERROR)
 #define PH_SET (PH_INSTANTIATED | PH_INIT | PH_STEP_COMPLETE)
 
+/* The FMI functions whose call the state machine checks: index of shim_calls[] (shim_fmi2.c),
+ * the one table of the phases each may be called in. */
+typedef enum {
+    CALL_SET_DEBUG_LOGGING, CALL_SETUP_EXPERIMENT, CALL_ENTER_INIT, CALL_EXIT_INIT,
+    CALL_TERMINATE, CALL_RESET, CALL_DO_STEP, CALL_GET, CALL_SET, CALL_GET_REAL_STATUS,
+    CALL_GET_BOOLEAN_STATUS, CALL_GET_FMU_STATE, CALL_SET_FMU_STATE, CALL_FREE_FMU_STATE,
+    CALL_SERIALIZED_SIZE, CALL_SERIALIZE, CALL_DESERIALIZE, CALL_COUNT
+} shim_call;
+
+typedef struct {
+    const char *name;   /* FMI function name, as logged ("fmi2Get<T>" for every getter) */
+    int phases;         /* bit mask of shim_phase values in which the call is allowed */
+} shim_call_rule;
+
+extern const shim_call_rule shim_calls[CALL_COUNT] SHIM_HIDDEN;
+
 /* The inner (pythonfmu) library's entry points. */
 typedef struct {
     fmi2InstantiateTYPE *Instantiate;
@@ -125,7 +141,7 @@ char *shim_strdup(const char *text) SHIM_HIDDEN;
 void shim_free_states(shim_instance *s) SHIM_HIDDEN;
 
 /* shim_fmi2.c */
-int shim_allowed(shim_instance *s, int mask, const char *function) SHIM_HIDDEN;
+int shim_allowed(shim_instance *s, shim_call call, const char *function) SHIM_HIDDEN;
 fmi2Status shim_finish(shim_instance *s, const char *function, fmi2Status status) SHIM_HIDDEN;
 int shim_revive(shim_instance *s, const char *function) SHIM_HIDDEN;
 

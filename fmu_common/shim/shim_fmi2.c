@@ -30,7 +30,33 @@
 
 static const char *type_names[] = {"Real", "Integer", "Boolean", "String", "Enumeration"};
 
-int shim_allowed(shim_instance *s, int mask, const char *function) {
+/* FMI 2.0 Co-Simulation, section 4.2.4: in which phases each function may be called. The one
+ * place the call sequence is decided; the Python layer behind the shim has no copy of it.
+ * fmi2FreeInstance is allowed in every phase; the functions this FMU does not provide
+ * (asynchronous steps, derivatives) answer fmi2Error in every phase. */
+const shim_call_rule shim_calls[CALL_COUNT] = {
+    [CALL_SET_DEBUG_LOGGING] = {"fmi2SetDebugLogging", PH_ANY},
+    [CALL_SETUP_EXPERIMENT] = {"fmi2SetupExperiment", PH_INSTANTIATED},
+    [CALL_ENTER_INIT] = {"fmi2EnterInitializationMode", PH_INSTANTIATED},
+    [CALL_EXIT_INIT] = {"fmi2ExitInitializationMode", PH_INIT},
+    [CALL_TERMINATE] = {"fmi2Terminate", PH_STEP_COMPLETE | PH_STEP_FAILED},
+    [CALL_RESET] = {"fmi2Reset", PH_ANY},
+    [CALL_DO_STEP] = {"fmi2DoStep", PH_STEP_COMPLETE},
+    [CALL_GET] = {"fmi2Get<T>", PH_GET},
+    [CALL_SET] = {"fmi2Set<T>", PH_SET},
+    [CALL_GET_REAL_STATUS] = {"fmi2GetRealStatus", PH_STEP_COMPLETE | PH_STEP_FAILED | PH_TERMINATED},
+    [CALL_GET_BOOLEAN_STATUS] = {"fmi2GetBooleanStatus", PH_STEP_COMPLETE | PH_STEP_FAILED | PH_TERMINATED},
+    [CALL_GET_FMU_STATE] = {"fmi2GetFMUstate", PH_ANY},
+    [CALL_SET_FMU_STATE] = {"fmi2SetFMUstate", PH_ANY},
+    [CALL_FREE_FMU_STATE] = {"fmi2FreeFMUstate", PH_ANY},
+    [CALL_SERIALIZED_SIZE] = {"fmi2SerializedFMUstateSize", PH_ANY},
+    [CALL_SERIALIZE] = {"fmi2SerializeFMUstate", PH_ANY},
+    [CALL_DESERIALIZE] = {"fmi2DeSerializeFMUstate", PH_ANY},
+};
+
+/* May ``call`` (logged as ``function``) run now? Else log why and enter the error state. */
+int shim_allowed(shim_instance *s, shim_call call, const char *function) {
+    int mask = shim_calls[call].phases;
     if (shim_exiting()) {
         shim_log(s, fmi2Error, "%s: the process is exiting", function);
         return 0;
@@ -98,7 +124,7 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
     SELF;
-    if (!shim_allowed(s, PH_ANY, "fmi2SetDebugLogging")) return fmi2Error;
+    if (!shim_allowed(s, CALL_SET_DEBUG_LOGGING, "fmi2SetDebugLogging")) return fmi2Error;
     if (nCategories > 0 && !categories) return REFUSE(s, "fmi2SetDebugLogging: categories is NULL");
     for (size_t i = 0; i < nCategories; i++) {
         if (!shim_known_category(categories[i]))
@@ -215,7 +241,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     SELF;
     const char *fn = "fmi2SetupExperiment";
-    if (!shim_allowed(s, PH_INSTANTIATED, fn)) return fmi2Error;
+    if (!shim_allowed(s, CALL_SETUP_EXPERIMENT, fn)) return fmi2Error;
     if (!isfinite(startTime)) return REFUSE(s, "%s: startTime %g is not finite", fn, startTime);
     if (stopTimeDefined && !(isfinite(stopTime) && stopTime >= startTime))
         return REFUSE(s, "%s: stopTime %g is not a finite time >= startTime %g", fn, stopTime, startTime);
@@ -229,7 +255,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     SELF;
-    if (!shim_allowed(s, PH_INSTANTIATED, "fmi2EnterInitializationMode")) return fmi2Error;
+    if (!shim_allowed(s, CALL_ENTER_INIT, "fmi2EnterInitializationMode")) return fmi2Error;
     fmi2Status status = shim_finish(s, "fmi2EnterInitializationMode",
                                     s->api->EnterInitializationMode(s->inner));
     if (status <= fmi2Warning) s->phase = PH_INIT;
@@ -238,7 +264,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     SELF;
-    if (!shim_allowed(s, PH_INIT, "fmi2ExitInitializationMode")) return fmi2Error;
+    if (!shim_allowed(s, CALL_EXIT_INIT, "fmi2ExitInitializationMode")) return fmi2Error;
     fmi2Status status = shim_finish(s, "fmi2ExitInitializationMode",
                                     s->api->ExitInitializationMode(s->inner));
     if (status <= fmi2Warning) {
@@ -250,7 +276,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2Terminate(fmi2Component c) {
     SELF;
-    if (!shim_allowed(s, PH_STEP_COMPLETE | PH_STEP_FAILED, "fmi2Terminate")) return fmi2Error;
+    if (!shim_allowed(s, CALL_TERMINATE, "fmi2Terminate")) return fmi2Error;
     fmi2Status status = shim_finish(s, "fmi2Terminate", s->api->Terminate(s->inner));
     if (status <= fmi2Warning) s->phase = PH_TERMINATED;
     return status;
@@ -259,6 +285,8 @@ fmi2Status fmi2Terminate(fmi2Component c) {
 fmi2Status fmi2Reset(fmi2Component c) {
     SELF;
     if (shim_exiting()) return fmi2Error;
+    if (!(shim_calls[CALL_RESET].phases & s->phase))
+        return REFUSE(s, "fmi2Reset: illegal call in state '%s'", shim_phase_name(s->phase));
     fmi2Status status;
     if (s->inner_dead) {
         status = shim_revive(s, "fmi2Reset") ? fmi2OK : fmi2Error;
@@ -280,7 +308,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     SELF;
     const char *fn = "fmi2DoStep";
     double t = currentCommunicationPoint, h = communicationStepSize;
-    if (!shim_allowed(s, PH_STEP_COMPLETE, fn)) return fmi2Error;
+    if (!shim_allowed(s, CALL_DO_STEP, fn)) return fmi2Error;
     if (!(isfinite(h) && h > 0.0))
         return REFUSE(s, "%s: communicationStepSize must be > 0, got %.17g", fn, h);
     double scale = fmax(1.0, fmax(fabs(s->t_next), 1e3 * h));
@@ -335,7 +363,7 @@ static const char *bad_value(const shim_var *v, int type, const void *values, si
 static int check_set(shim_instance *s, const char *fn, int type, const fmi2ValueReference vr[],
                      size_t nvr, const void *values) {
     char buf[160];
-    if (!shim_allowed(s, PH_SET, fn) || !check_refs(s, fn, type, vr, nvr, values)) return 0;
+    if (!shim_allowed(s, CALL_SET, fn) || !check_refs(s, fn, type, vr, nvr, values)) return 0;
     for (size_t i = 0; i < nvr; i++) {
         const shim_var *v = shim_find(type, vr[i]);
         const char *why = shim_not_settable(v, s->phase);
@@ -353,7 +381,7 @@ static int check_set(shim_instance *s, const char *fn, int type, const fmi2Value
     fmi2Status fmi2Get##T(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,          \
                           fmi2##T value[]) {                                                   \
         SELF;                                                                                  \
-        if (!shim_allowed(s, PH_GET, "fmi2Get" #T)                                             \
+        if (!shim_allowed(s, CALL_GET, "fmi2Get" #T)                                             \
             || !check_refs(s, "fmi2Get" #T, TYPE, vr, nvr, value)) return fmi2Error;           \
         return shim_finish(s, "fmi2Get" #T, s->api->Get##T(s->inner, vr, nvr, value));       \
     }
@@ -387,7 +415,7 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Status 
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Real *value) {
     SELF;
-    if (!shim_allowed(s, PH_STEP_COMPLETE | PH_STEP_FAILED | PH_TERMINATED, "fmi2GetRealStatus"))
+    if (!shim_allowed(s, CALL_GET_REAL_STATUS, "fmi2GetRealStatus"))
         return fmi2Error;
     if (kind != fmi2LastSuccessfulTime || !value)
         return REFUSE(s, "fmi2GetRealStatus: only fmi2LastSuccessfulTime is a Real status");
@@ -404,7 +432,7 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind kind, fmi2
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Boolean *value) {
     SELF;
-    if (!shim_allowed(s, PH_STEP_COMPLETE | PH_STEP_FAILED | PH_TERMINATED, "fmi2GetBooleanStatus"))
+    if (!shim_allowed(s, CALL_GET_BOOLEAN_STATUS, "fmi2GetBooleanStatus"))
         return fmi2Error;
     if (kind != fmi2Terminated || !value)
         return REFUSE(s, "fmi2GetBooleanStatus: only fmi2Terminated is a Boolean status");

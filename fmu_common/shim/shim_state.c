@@ -91,7 +91,7 @@ static const char NOT_LIVE[] = "is not a live FMU state of this instance (alread
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     SELF;
     const char *fn = "fmi2GetFMUstate";
-    if (!shim_allowed(s, PH_ANY, fn)) return fmi2Error;
+    if (!shim_allowed(s, CALL_GET_FMU_STATE, fn)) return fmi2Error;
     if (!state) return reject(s, "%s: FMUstate pointer is NULL", fn);
     if (live(s, state)) return reject(s, "%s: got an FMUstate where its address (&FMUstate) is "
                                       "expected", fn);
@@ -120,6 +120,8 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     SELF;
     const char *fn = "fmi2SetFMUstate";
     if (shim_exiting()) return fmi2Error;
+    if (!(shim_calls[CALL_SET_FMU_STATE].phases & s->phase))   /* every phase: recovery path */
+        return reject(s, "%s: illegal call in state '%s'", fn, shim_phase_name(s->phase));
     shim_state *w = live(s, state);
     if (!w || !w->inner) return reject(s, "%s: FMUstate %s", fn, NOT_LIVE);
     if (!shim_revive(s, fn)) {
@@ -139,6 +141,8 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
     SELF;
     const char *fn = "fmi2FreeFMUstate";
+    if (!(shim_calls[CALL_FREE_FMU_STATE].phases & s->phase))
+        return reject(s, "%s: illegal call in state '%s'", fn, shim_phase_name(s->phase));
     if (!state) return fmi2OK;
     if (live(s, state))
         return reject(s, "%s: got an FMUstate where its address (&FMUstate) is expected; the "
@@ -202,7 +206,7 @@ static double get_f64(const unsigned char *p) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
     SELF;
     const char *fn = "fmi2SerializedFMUstateSize";
-    if (!shim_allowed(s, PH_ANY, fn)) return fmi2Error;
+    if (!shim_allowed(s, CALL_SERIALIZED_SIZE, fn)) return fmi2Error;
     shim_state *w = live(s, state);
     if (!w || !w->inner) return reject(s, "%s: FMUstate %s", fn, NOT_LIVE);
     if (!size) return reject(s, "%s: size pointer is NULL", fn);
@@ -215,7 +219,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
     SELF;
     const char *fn = "fmi2SerializeFMUstate";
-    if (!shim_allowed(s, PH_ANY, fn)) return fmi2Error;
+    if (!shim_allowed(s, CALL_SERIALIZE, fn)) return fmi2Error;
     shim_state *w = live(s, state);
     if (!w || !w->inner) return reject(s, "%s: FMUstate %s", fn, NOT_LIVE);
     if (!bytes) return reject(s, "%s: bytes is NULL", fn);
@@ -293,7 +297,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
     SELF;
     const char *fn = "fmi2DeSerializeFMUstate";
     char buf[512];
-    if (!shim_allowed(s, PH_ANY, fn)) return fmi2Error;
+    if (!shim_allowed(s, CALL_DESERIALIZE, fn)) return fmi2Error;
     if (!bytes || !state) return reject(s, "%s: bytes or FMUstate pointer is NULL", fn);
     const unsigned char *b = (const unsigned char *)bytes;
     const char *why = check_bytes(b, size, buf, sizeof buf);
