@@ -1,33 +1,34 @@
-"""A hardened FMI 2.0 Co-Simulation slave on top of pythonfmu.
+"""The Python side of the project's FMUs, on top of pythonfmu: registration, containment, state.
 
-pythonfmu maps FMI calls onto a Python object but enforces no call sequence, no argument rule,
-and turns every Python exception into fmi2Fatal (which, per the standard, leaves every instance
-in the process unusable). :class:`HardenedSlave` closes what can be closed from Python:
+Who checks what (docs/fmi-import.md, "One FMI guard"): the FMU's C shim (``fmu_common/shim/``,
+Linux) is the one authority on the FMI rules: the call sequence (its table of the calls allowed
+per state), ``doStep``'s time and step checks, value references, causality/variability of a
+set, finite values, parameter ranges, and the FMU state container. This layer has no copy of
+those rules. It keeps what only Python can do:
 
-* an explicit FMI 2.0 CS state machine (instantiated -> initialisation -> stepping ->
-  terminated, plus an error state);
-* argument checks on ``doStep`` (``h > 0``, ``currentCommunicationPoint`` equal to the expected
-  next point) and on every ``set``/``get`` (value reference exists, causality and variability
-  allow the call in the current state, values finite where the variable requires it);
-* recoverable failures never raise: they are logged with the variable or call named, and the
-  next ``doStep`` answers fmi2Discard (pythonfmu's only non-fatal failure status reachable from
-  Python); every hook an adapter provides runs inside a guard that turns an exception into a
-  logged error and a discarded step;
-* messages of status error are also written to ``stderr``, because pythonfmu drops every log
-  message while ``loggingOn`` is false;
-* FMU state (get/set/serialise) that includes the core's full state, not only registered
-  variables.
+* **variable registration** from one declaration per variable (:class:`VarSpec`), with its type
+  conversion and, for String parameters, the allowed values (a model rule the shim's table,
+  generated from the modelDescription, cannot carry);
+* **containment**: every adapter hook and every get/set runs inside a guard; an exception or a
+  refused value becomes a logged error (which the shim turns into fmi2Error for that call) and
+  the next ``doStep`` answers fmi2Discard (pythonfmu's only non-fatal failure status reachable
+  from Python; it is what an importer sees where the shim does not exist, pythonfmu's win64
+  binary). pythonfmu would answer fmi2Fatal instead. Errors are also written to ``stderr``,
+  because pythonfmu drops every log message while ``loggingOn`` is false;
+* **the core-state hook**: the FMU state holds the registered variables and the core's full
+  state (:meth:`HardenedSlave.core_state`), not only pythonfmu's variables;
+* **reload safety**: each instance reads its resources from its own ``fmuResourceLocation``
+  (:func:`bind_packages`).
 
 This module is vendored into each FMU under the FMU's own package name by ``build_fmus.py``
 (``scv_plant_fmi``, ``scv_qmm_fmi``) so two FMUs in one process never share it. It imports
-nothing but the standard library and pythonfmu.
+nothing but the standard library and pythonfmu, and is importable and testable in-process
+(tests/unit/fmi/).
 """
 from __future__ import annotations
 
 import base64
-import enum
 import json
-import math
 import os
 import sys
 import traceback
@@ -39,18 +40,9 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-STATE_FORMAT = "scv-fmu-state/1"
-"""Version tag of the serialised FMU state; a state with another tag is refused."""
-
-
-class Phase(enum.Enum):
-    """Where an instance is in the FMI 2.0 Co-Simulation life cycle."""
-
-    INSTANTIATED = "instantiated"
-    INITIALIZATION = "initialization mode"
-    STEPPING = "step complete"
-    ERROR = "error"
-    TERMINATED = "terminated"
+STATE_FORMAT = "scv-fmu-state/2"
+"""Version tag of this layer's part of the FMU state; a state with another tag is refused.
+(Version 2: no call-sequence phase of its own; the shim's container records that.)"""
 
 
 @dataclass(frozen=True)
@@ -74,11 +66,9 @@ class VarSpec:
     description : str
         Human-readable meaning.
     min, max, nominal : float or None
-        Physical range, written to the modelDescription and checked on set for parameters.
-    finite : bool
-        Refuse non-finite values on set (Real only).
+        Physical range, written to the modelDescription (the shim checks parameters against it).
     choices : tuple of str
-        Allowed values of a String parameter (empty: any).
+        Allowed values of a String parameter (empty: any), checked on set by this layer.
     """
 
     name: str
@@ -91,7 +81,6 @@ class VarSpec:
     min: Optional[float] = None
     max: Optional[float] = None
     nominal: Optional[float] = None
-    finite: bool = True
     choices: tuple = field(default=())
 
 
@@ -125,26 +114,25 @@ _KINDS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 _PY_TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 
+
 class HardenedSlave(Fmi2Slave):
-    """Base class of the project's FMU adapters: FMI rules enforced, failures recoverable.
+    """Base class of the project's FMU adapters: variables declared once, failures contained.
 
     Subclasses declare ``VARIABLES`` (a tuple of :class:`VarSpec`) and implement
     :meth:`on_initialize`, :meth:`on_step`, :meth:`core_state` and :meth:`restore_core_state`.
-    Variable values live as attributes named after the variables.
+    Variable values live as attributes named after the variables. The FMI call sequence and
+    argument rules are the shim's; this class assumes the calls it gets are legal and only
+    refuses to step a core that was never built (initialisation failed or never ran).
     """
 
     VARIABLES: tuple = ()
-    TIME_TOLERANCE = 1e-9
-    """Relative tolerance when comparing ``currentCommunicationPoint`` with the expected time."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.resource_dir: Optional[Path] = Path(self.resources) if self.resources else None
         """This instance's resources folder (from its ``fmuResourceLocation``), or None."""
         bind_packages(self.resource_dir)
-        self._phase = Phase.INSTANTIATED
-        self._time = 0.0
-        self._step_index = 0
+        self._ready = False      # the core was built by a successful on_initialize
         self._pending: list[str] = []
         self._by_vr: dict[int, VarSpec] = {}
         for spec in self.VARIABLES:
@@ -165,9 +153,7 @@ class HardenedSlave(Fmi2Slave):
 
     @staticmethod
     def _initial(spec: VarSpec) -> Optional[Fmi2Initial]:
-        if spec.causality == "output":
-            return Fmi2Initial.calculated
-        if spec.causality == "local":
+        if spec.causality in ("output", "local"):
             return Fmi2Initial.calculated
         return None
 
@@ -187,7 +173,7 @@ class HardenedSlave(Fmi2Slave):
     def restore_core_state(self, data: bytes) -> None:
         """Restore :meth:`core_state` bytes; raise ValueError on garbage."""
 
-    # ------------------------------------------------------------------ logging
+    # ------------------------------------------------------------------ logging, containment
     def report(self, msg: str, status: Fmi2Status = Fmi2Status.ok) -> None:
         """Log ``msg`` through the FMU logger; errors also go to stderr (logging may be off)."""
         text = f"[{self.instance_name}] {msg}"
@@ -195,8 +181,13 @@ class HardenedSlave(Fmi2Slave):
         if status >= Fmi2Status.error:
             print(f"{self.modelName} {status.name}: {text}", file=sys.stderr)
 
+    def _fail(self, reason: str) -> None:
+        """Log an error now (fmi2Error for this call behind the shim); discard the next step."""
+        self.report(reason, Fmi2Status.error)
+        self._pending.append(reason)
+
     def _guard(self, what: str, fn: Callable[[], Any], default: Any = None) -> Any:
-        """Run an adapter hook; an exception becomes a logged error, never fmi2Fatal."""
+        """Run ``fn``; an exception becomes a logged error, never fmi2Fatal."""
         try:
             return fn()
         except Exception as exc:  # noqa: BLE001 - the point is to contain anything
@@ -204,45 +195,17 @@ class HardenedSlave(Fmi2Slave):
             self._fail(f"{what} failed: {type(exc).__name__}: {exc}\n{tb}")
             return default
 
-    def _fail(self, reason: str) -> None:
-        self.report(reason, Fmi2Status.error)
-        self._pending.append(reason)
-
     # ------------------------------------------------------------------ life cycle
-    def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
-        if self._phase is not Phase.INSTANTIATED:
-            self._fail(f"fmi2SetupExperiment is illegal in state '{self._phase.value}'")
-            return
-        if not math.isfinite(start_time):
-            self._fail(f"fmi2SetupExperiment: startTime {start_time} is not finite")
-            return
-        self._time = float(start_time)
-
-    def enter_initialization_mode(self) -> None:
-        if self._phase is not Phase.INSTANTIATED:
-            self._fail(f"fmi2EnterInitializationMode is illegal in state '{self._phase.value}'")
-            return
-        self._phase = Phase.INITIALIZATION
-
     def exit_initialization_mode(self) -> None:
-        if self._phase is not Phase.INITIALIZATION:
-            self._fail(f"fmi2ExitInitializationMode is illegal in state '{self._phase.value}'")
-            return
+        self._ready = False
         problems = self._guard("initialisation", self.on_initialize, default=None)
         if problems is None:
-            self._phase = Phase.ERROR
             return
         if problems:
             for p in problems:
-                self.report(p, Fmi2Status.error)
-            self._pending.extend(problems)
-            self._phase = Phase.ERROR
+                self._fail(p)
             return
-        self._phase = Phase.STEPPING
-        self._step_index = 0
-
-    def terminate(self) -> None:
-        self._phase = Phase.TERMINATED
+        self._ready = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._pending:
@@ -250,87 +213,45 @@ class HardenedSlave(Fmi2Slave):
             self._pending.clear()
             self.report(f"fmi2DoStep discarded: earlier error(s): {reasons}", Fmi2Status.discard)
             return False
-        if self._phase is not Phase.STEPPING:
-            self.report(f"fmi2DoStep is illegal in state '{self._phase.value}'", Fmi2Status.error)
+        if not self._ready:
+            self.report("fmi2DoStep discarded: the model was not initialised successfully "
+                        "(fmi2ExitInitializationMode reported why)", Fmi2Status.error)
             return False
-        if not (math.isfinite(step_size) and step_size > 0.0):
-            self.report(f"fmi2DoStep: communicationStepSize must be > 0, got {step_size}",
-                        Fmi2Status.error)
-            return False
-        tol = self.TIME_TOLERANCE * max(1.0, abs(self._time), abs(step_size) * 1e3)
-        if not (math.isfinite(current_time) and abs(current_time - self._time) <= tol):
-            self.report(f"fmi2DoStep: currentCommunicationPoint {current_time!r} differs from the "
-                        f"expected {self._time!r} (no time gaps or rewinds without fmi2SetFMUstate)",
-                        Fmi2Status.error)
-            return False
-        reason = self._guard("doStep", lambda: self.on_step(self._time, step_size), default="error")
+        reason = self._guard("doStep", lambda: self.on_step(current_time, step_size),
+                             default="error")
         if reason is not None:
             self._pending.clear()
             if reason != "error":
                 self.report(f"fmi2DoStep at t={current_time}: {reason}", Fmi2Status.error)
             return False
-        self._time = current_time + step_size
-        self._step_index += 1
         return True
 
     # ------------------------------------------------------------------ get / set
-    def _spec(self, vr: int, call: str) -> Optional[VarSpec]:
+    def _typed(self, vr: int, kind: str) -> VarSpec:
         spec = self._by_vr.get(vr)
         if spec is None:
-            self._fail(f"{call}: unknown value reference {vr}")
+            raise KeyError(f"unknown value reference {vr}")
+        if spec.kind != kind:
+            raise TypeError(f"'{spec.name}' is a {spec.kind}, not a {kind}")
         return spec
 
-    def _settable(self, spec: VarSpec) -> Optional[str]:
-        phase = self._phase
-        if spec.causality in ("output", "local") or spec.variability == "constant":
-            return f"'{spec.name}' is an {spec.causality} and cannot be set"
-        if phase in (Phase.TERMINATED, Phase.ERROR):
-            return f"setting '{spec.name}' is illegal in state '{phase.value}'"
-        if spec.causality == "parameter" and spec.variability == "fixed" and phase is Phase.STEPPING:
-            return f"'{spec.name}' is a fixed parameter and cannot be set after initialisation"
-        return None
-
-    def _check_value(self, spec: VarSpec, value: Any) -> Optional[str]:
-        if spec.kind == "Real":
-            v = float(value)
-            if spec.finite and not math.isfinite(v):
-                return f"'{spec.name}' = {v} is not finite"
-            if spec.causality == "parameter":
-                if spec.min is not None and v < spec.min:
-                    return f"'{spec.name}' = {v} is below its minimum {spec.min}"
-                if spec.max is not None and v > spec.max:
-                    return f"'{spec.name}' = {v} is above its maximum {spec.max}"
-        elif spec.kind == "String" and spec.choices and value not in spec.choices:
-            return f"'{spec.name}' = {value!r} is not one of {', '.join(spec.choices)}"
-        return None
-
     def _set(self, kind: str, vrs: list, values: list) -> None:
-        call = f"fmi2Set{kind}"
-        for vr, value in zip(vrs, values):
-            spec = self._spec(vr, call)
-            if spec is None:
-                continue
-            if spec.kind != kind:
-                self._fail(f"{call}: '{spec.name}' is a {spec.kind}, not a {kind}")
-                continue
-            problem = self._settable(spec) or self._check_value(spec, value)
-            if problem:
-                self._fail(f"{call}: {problem}; value refused")
-                continue
-            setattr(self, spec.name, _PY_TYPES[kind](value))
+        def assign() -> None:
+            specs = [self._typed(vr, kind) for vr in vrs]
+            for spec, value in zip(specs, values):
+                if spec.choices and value not in spec.choices:
+                    raise ValueError(f"'{spec.name}' = {value!r} is not one of "
+                                     f"{', '.join(spec.choices)}; no value of this call was set")
+            for spec, value in zip(specs, values):
+                setattr(self, spec.name, _PY_TYPES[kind](value))
+
+        self._guard(f"fmi2Set{kind}", assign)
 
     def _get(self, kind: str, vrs: list) -> list:
-        call = f"fmi2Get{kind}"
-        out = []
-        for vr in vrs:
-            spec = self._spec(vr, call)
-            if spec is None or spec.kind != kind:
-                if spec is not None:
-                    self._fail(f"{call}: '{spec.name}' is a {spec.kind}, not a {kind}")
-                out.append(_PY_TYPES[kind]())
-                continue
-            out.append(_PY_TYPES[kind](getattr(self, spec.name)))
-        return out
+        def read() -> list:
+            return [_PY_TYPES[kind](getattr(self, self._typed(vr, kind).name)) for vr in vrs]
+
+        return self._guard(f"fmi2Get{kind}", read, default=[_PY_TYPES[kind]() for _ in vrs])
 
     def set_real(self, vrs, values):
         self._set("Real", vrs, values)
@@ -359,14 +280,12 @@ class HardenedSlave(Fmi2Slave):
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> dict:
         core = b""
-        if self._phase is Phase.STEPPING:
+        if self._ready:
             core = self._guard("fmi2GetFMUstate", self.core_state, default=b"") or b""
         return {
             "format": STATE_FORMAT,
             "model": self.modelName,
-            "phase": self._phase.name,
-            "time": self._time,
-            "step_index": self._step_index,
+            "ready": self._ready,
             "vars": {s.name: getattr(self, s.name) for s in self.VARIABLES},
             "core": base64.b64encode(core).decode("ascii"),
         }
@@ -377,16 +296,15 @@ class HardenedSlave(Fmi2Slave):
                 raise ValueError("not an FMU state of this FMU (unknown format)")
             if state.get("model") != self.modelName:
                 raise ValueError(f"FMU state of '{state.get('model')}' given to {self.modelName}")
-            phase = Phase[state["phase"]]
             values = state["vars"]
-            for spec in self.VARIABLES:
-                setattr(self, spec.name, _PY_TYPES[spec.kind](values[spec.name]))
+            typed = {spec.name: _PY_TYPES[spec.kind](values[spec.name]) for spec in self.VARIABLES}
+            ready = bool(state["ready"])
             core = base64.b64decode(state["core"])
-            if phase is Phase.STEPPING:
+            for name, value in typed.items():
+                setattr(self, name, value)
+            if ready:
                 self.restore_core_state(core)
-            self._time = float(state["time"])
-            self._step_index = int(state["step_index"])
-            self._phase = phase
+            self._ready = ready
             self._pending.clear()
 
         self._guard("fmi2SetFMUstate", restore)

@@ -12,10 +12,11 @@ a Gauss-Seidel master (controller, then plant) so the command computed from y(t_
 refused (fmi2Discard with a logged reason). After initialisation, before the first sample, the
 outputs hold the trim command with status ``NOT_STARTED``.
 
-Non-finite inputs: on Linux the FMU's C shim refuses a non-finite value at fmi2SetReal with
-fmi2Error (the value is not taken). Where the shim is absent (pythonfmu's win64 binary), a
-non-finite measurement reaches the core, which answers with its documented bounded command and
-status BAD_INPUT (never NaN); a non-finite z_ref is refused by the Python layer.
+Non-finite inputs: the FMU's C shim refuses a non-finite value at fmi2SetReal with fmi2Error
+(the value is not taken), for every Real variable: the shim is the one authority on FMI argument
+rules. Where there is no shim (pythonfmu's win64 binary, docs/fmi-import.md#windows) no FMI
+argument is checked; a non-finite measurement then reaches the core, which answers with its
+documented bounded command and status BAD_INPUT (never NaN).
 """
 from __future__ import annotations
 
@@ -43,8 +44,8 @@ def _str(name, start, description, choices):
     return VarSpec(name, "String", "parameter", "fixed", start, None, description, choices=choices)
 
 
-def _in(name, unit, description, finite):
-    return VarSpec(name, "Real", "input", "continuous", 0.0, unit, description, finite=finite)
+def _in(name, unit, description):
+    return VarSpec(name, "Real", "input", "continuous", 0.0, unit, description)
 
 
 def _out(name, unit, description, kind="Real"):
@@ -54,13 +55,13 @@ def _out(name, unit, description, kind="Real"):
 
 
 VARIABLES = (
-    _in("z", "m", "measured depth", finite=False),
-    _in("w", "m/s", "measured vertical velocity", finite=False),
-    _in("theta", "rad", "measured pitch angle", finite=False),
-    _in("q", "rad/s", "measured pitch rate", finite=False),
-    _in("z_ref", "m", "commanded depth", finite=True),
-    _in("pi1_in", "1/s2", "scheduling parameter pi1 from the plant (used when scheduling = 'input')", finite=False),
-    _in("pi3_in", "1/s2", "scheduling parameter pi3 from the plant (used when scheduling = 'input')", finite=False),
+    _in("z", "m", "measured depth"),
+    _in("w", "m/s", "measured vertical velocity"),
+    _in("theta", "rad", "measured pitch angle"),
+    _in("q", "rad/s", "measured pitch rate"),
+    _in("z_ref", "m", "commanded depth"),
+    _in("pi1_in", "1/s2", "scheduling parameter pi1 from the plant (used when scheduling = 'input')"),
+    _in("pi3_in", "1/s2", "scheduling parameter pi3 from the plant (used when scheduling = 'input')"),
     _out("delta_f", "rad", "commanded fin deflection including trim and feed-forward"),
     _out("delta_c", "rad", "commanded cavitator deflection including trim and feed-forward"),
     _out("gamma", "1", "QMM performance bound of the last sample"),

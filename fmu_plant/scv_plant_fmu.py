@@ -14,9 +14,10 @@ Semantics
   (canHandleVariableCommunicationStepSize = true; see docs/plant.md). When ``dt`` does not
   divide ``h``, the first such doStep of an instance logs a warning naming the substep used
   (and answers fmi2Warning); later ones are not reported again.
-* Non-finite inputs are refused when set (logged, the next doStep answers fmi2Discard);
-  non-physical parameters are reported at fmi2ExitInitializationMode and every doStep is
-  discarded until the instance is reset.
+* Non-finite inputs are refused by the FMU's C shim at fmi2SetReal (fmi2Error; no shim, no FMI
+  argument check: docs/fmi-import.md#windows); non-physical parameters are reported at
+  fmi2ExitInitializationMode (fmi2Error) and every doStep is discarded until the instance is
+  reset.
 """
 from __future__ import annotations
 
