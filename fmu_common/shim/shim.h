@@ -117,7 +117,9 @@ typedef struct {
 } shim_instance;
 
 /* shim_boot.c */
-const inner_api *shim_boot(char *why, size_t why_size) SHIM_HIDDEN;
+/* Load libpython, start Python (C hosts), load pythonfmu's library; NULL and ``why`` on failure.
+ * ``warning`` gets a problem worth telling the host once (e.g. a Python minor-version mismatch). */
+const inner_api *shim_boot(char *why, size_t why_size, char *warning, size_t warning_size) SHIM_HIDDEN;
 int shim_exiting(void) SHIM_HIDDEN;
 void shim_count_instance(int delta) SHIM_HIDDEN;
 

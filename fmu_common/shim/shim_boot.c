@@ -26,6 +26,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 #include <wchar.h>
 
@@ -104,10 +105,44 @@ static int load_libpython(char *why, size_t why_size) {
     return 0;
 }
 
+static char boot_warning[1024];   /* said once, by the fmi2Instantiate that started Python */
+
+/* The interpreter looks for <prefix>/lib/python3.X with the X of the loaded libpython: an
+ * environment of another minor version silently contributes no packages, which reads as
+ * "No module named 'numpy'". Say so instead. */
+static void check_minor_version(const char *python) {
+    typedef const char *py_get_version_t(void);
+    py_get_version_t *version = (py_get_version_t *)dlsym(RTLD_DEFAULT, "Py_GetVersion");
+    int major, minor;
+    char root[4096], want[4200];
+    if (!version || sscanf(version(), "%d.%d", &major, &minor) != 2) return;
+    snprintf(root, sizeof root, "%s", python);
+    for (int i = 0; i < 2; i++) {   /* <root>/bin/python -> <root> */
+        char *slash = strrchr(root, '/');
+        if (!slash) return;
+        *slash = '\0';
+    }
+    /* Only where that folder decides: a virtual environment (pyvenv.cfg), or an interpreter
+     * that is not a symlink (its prefix is <root>); a bare symlink is resolved by Python. */
+    struct stat link;
+    snprintf(want, sizeof want, "%s/pyvenv.cfg", root);
+    int venv = access(want, F_OK) == 0;
+    if (!venv && (lstat(python, &link) != 0 || S_ISLNK(link.st_mode))) return;
+    snprintf(want, sizeof want, "%s/lib/python%d.%d", root, major, minor);
+    if (access(want, F_OK) == 0) return;
+    snprintf(boot_warning, sizeof boot_warning,
+             "the Python environment of '%s' has no lib/python%d.%d, but the loaded libpython "
+             "is %d.%d: its packages will not be found (\"No module named ...\"); set "
+             "PYTHONFMU_PYTHON to an environment of Python %d.%d, or load the libpython of that "
+             "environment's version (see docs/fmi-import.md)", python, major, minor, major, minor,
+             major, minor);
+}
+
 static void set_program_name(void) {
     const char *python = getenv("PYTHONFMU_PYTHON");
     if (!python || !*python) python = shim_model_table.build_python;
     if (!python || !*python || access(python, X_OK) != 0) return;
+    check_minor_version(python);
     py_set_program_name_t *set = (py_set_program_name_t *)dlsym(RTLD_DEFAULT, "Py_SetProgramName");
     if (!set || mbstowcs(program_name, python, 4095) == (size_t)-1) return;
     program_name[4095] = L'\0';
@@ -166,13 +201,15 @@ static int load_inner(char *why, size_t why_size) {
     return 1;
 }
 
-const inner_api *shim_boot(char *why, size_t why_size) {
+const inner_api *shim_boot(char *why, size_t why_size, char *warning, size_t warning_size) {
     const inner_api *result = NULL;
     pthread_mutex_lock(&boot_lock);
     if (booted || (load_libpython(why, why_size) && start_python(why, why_size)
                    && load_inner(why, why_size))) {
         booted = 1;
         result = &api;
+        snprintf(warning, warning_size, "%s", boot_warning);
+        boot_warning[0] = '\0';
     }
     pthread_mutex_unlock(&boot_lock);
     return result;

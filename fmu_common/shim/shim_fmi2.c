@@ -189,7 +189,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2String fmuResourceLocation,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn) {
-    char why[2048] = "";
+    char why[2048] = "", warning[1024] = "";
     if (!functions || !check_instantiate(functions, instanceName, fmuType, fmuGUID)) return NULL;
     char *path = shim_resource_path(fmuResourceLocation, why, sizeof why);
     if (!path) {
@@ -197,7 +197,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     const inner_api *api = check_resources(functions, instanceName, fmuResourceLocation, path)
-                               ? shim_boot(why, sizeof why) : NULL;
+                               ? shim_boot(why, sizeof why, warning, sizeof warning) : NULL;
+    if (*warning) shim_host_log(functions, instanceName, fmi2Warning, "fmi2Instantiate: %s", warning);
     shim_instance *s = api ? calloc(1, sizeof *s) : NULL;
     if (!s) {
         if (api) snprintf(why, sizeof why, "out of memory");
