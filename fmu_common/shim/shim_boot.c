@@ -26,7 +26,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 #include <unistd.h>
 #include <wchar.h>
 
@@ -124,10 +123,10 @@ static void check_minor_version(const char *python) {
     }
     /* Only where that folder decides: a virtual environment (pyvenv.cfg), or an interpreter
      * that is not a symlink (its prefix is <root>); a bare symlink is resolved by Python. */
-    struct stat link;
+    char target[16];
     snprintf(want, sizeof want, "%s/pyvenv.cfg", root);
     int venv = access(want, F_OK) == 0;
-    if (!venv && (lstat(python, &link) != 0 || S_ISLNK(link.st_mode))) return;
+    if (!venv && readlink(python, target, sizeof target) >= 0) return;   /* a symlink */
     snprintf(want, sizeof want, "%s/lib/python%d.%d", root, major, minor);
     if (access(want, F_OK) == 0) return;
     snprintf(boot_warning, sizeof boot_warning,
