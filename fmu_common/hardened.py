@@ -84,6 +84,11 @@ class VarSpec:
     choices: tuple = field(default=())
 
 
+def _in_fmu_resources(folder: str) -> bool:
+    """``folder`` is a package folder of an extracted pythonfmu FMU's resources."""
+    return os.path.isfile(os.path.join(os.path.dirname(folder), "slavemodule.txt"))
+
+
 def bind_packages(resources: Optional[Path]) -> list[str]:
     """Let the packages of this FMU already in ``sys.modules`` import from ``resources`` too.
 
@@ -92,8 +97,10 @@ def bind_packages(resources: Optional[Path]) -> list[str]:
     deleted since (``fmpy.simulate_fmu`` does). A submodule imported lazily later (a mode's
     own module) would then not be found. Every package folder shipped in ``resources`` is put
     first on its package's ``__path__`` (folders that no longer exist are dropped, those of
-    other live instances kept), so imports resolve in a folder that exists. Returns the names of
-    the packages rebound.
+    other live instances kept), so imports resolve in a folder that exists. Only packages
+    imported from an FMU's resources (a folder beside a ``slavemodule.txt``, or one deleted
+    since) are touched; a package the host installed itself (e.g. pythonfmu in its
+    site-packages) is left alone. Returns the names of the packages rebound.
     """
     if resources is None or not resources.is_dir():
         return []
@@ -104,6 +111,8 @@ def bind_packages(resources: Optional[Path]) -> list[str]:
         if path is None or not (entry / "__init__.py").is_file():
             continue
         here = str(entry)
+        if any(os.path.isdir(p) and not _in_fmu_resources(p) for p in list(path)):
+            continue   # (also) the host's own installation: not ours to move
         kept = [p for p in list(path) if p != here and os.path.isdir(p)]
         module.__path__ = [here] + kept
         bound.append(entry.name)

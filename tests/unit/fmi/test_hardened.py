@@ -145,17 +145,23 @@ def test_a_state_of_another_model_or_garbage_is_refused_and_changes_nothing(slav
 def test_bind_packages_points_a_cached_package_at_a_folder_that_exists(tmp_path):
     gone = tmp_path / "first" / "scvtest_pkg"
     live = tmp_path / "second" / "scvtest_pkg"
-    live.mkdir(parents=True)
-    (live / "__init__.py").write_text("")
+    host = tmp_path / "site-packages" / "scvtest_host"   # installed by the host: not an FMU's
+    for folder in (live, host, live.parent / "scvtest_host"):
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "__init__.py").write_text("")
+    (live.parent / "slavemodule.txt").write_text("Counter")
     (live / "lazy.py").write_text("VALUE = 42\n")
     pkg = types.ModuleType("scvtest_pkg")
     pkg.__path__ = [str(gone)]                       # imported from a folder since deleted
-    sys.modules["scvtest_pkg"] = pkg
+    mine = types.ModuleType("scvtest_host")
+    mine.__path__ = [str(host)]
+    sys.modules.update(scvtest_pkg=pkg, scvtest_host=mine)
     try:
         assert bind_packages(tmp_path / "second") == ["scvtest_pkg"]
         assert pkg.__path__ == [str(live)]
+        assert mine.__path__ == [str(host)]
         import importlib
         assert importlib.import_module("scvtest_pkg.lazy").VALUE == 42
     finally:
-        sys.modules.pop("scvtest_pkg", None)
-        sys.modules.pop("scvtest_pkg.lazy", None)
+        for name in ("scvtest_pkg", "scvtest_pkg.lazy", "scvtest_host"):
+            sys.modules.pop(name, None)
