@@ -123,7 +123,6 @@ _KINDS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 _PY_TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 
-
 class HardenedSlave(Fmi2Slave):
     """Base class of the project's FMU adapters: variables declared once, failures contained.
 
