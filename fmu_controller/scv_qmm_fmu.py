@@ -13,13 +13,15 @@ certified for it (docs/latency.md). The communication step must equal the sample
 refused (fmi2Discard with a logged reason). After initialisation, before the first sample, the
 outputs hold the trim command with status ``NOT_STARTED``.
 
-Non-finite inputs: on Linux the FMU's C shim refuses a non-finite value at fmi2SetReal with
-fmi2Error (the value is not taken). Where the shim is absent (pythonfmu's win64 binary), a
-non-finite measurement reaches the core, which answers with its documented bounded command and
-status BAD_INPUT (never NaN); a non-finite z_ref is refused by the Python layer.
+Non-finite inputs: the FMU's C shim refuses a non-finite value at fmi2SetReal with fmi2Error
+(the value is not taken), for every Real variable: the shim is the one authority on FMI argument
+rules. Where there is no shim (pythonfmu's win64 binary, docs/fmi-import.md#windows) no FMI
+argument is checked; a non-finite measurement then reaches the core, which answers with its
+documented bounded command and status BAD_INPUT (never NaN).
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
 
@@ -29,6 +31,7 @@ from scv_qmm_fmi.hardened import HardenedSlave as Fmi2Slave
 from scv_qmm_fmi.hardened import VarSpec
 
 import scv_qmm
+from scv_qmm.datafiles import using_data_dir
 from scv_qmm.latency_controller import make_controller
 
 _S = scv_qmm.ControllerSettings()
@@ -43,8 +46,8 @@ def _str(name, start, description, choices):
     return VarSpec(name, "String", "parameter", "fixed", start, None, description, choices=choices)
 
 
-def _in(name, unit, description, finite):
-    return VarSpec(name, "Real", "input", "continuous", 0.0, unit, description, finite=finite)
+def _in(name, unit, description):
+    return VarSpec(name, "Real", "input", "continuous", 0.0, unit, description)
 
 
 def _out(name, unit, description, kind="Real"):
@@ -54,13 +57,13 @@ def _out(name, unit, description, kind="Real"):
 
 
 VARIABLES = (
-    _in("z", "m", "measured depth", finite=False),
-    _in("w", "m/s", "measured vertical velocity", finite=False),
-    _in("theta", "rad", "measured pitch angle", finite=False),
-    _in("q", "rad/s", "measured pitch rate", finite=False),
-    _in("z_ref", "m", "commanded depth", finite=True),
-    _in("pi1_in", "1/s2", "scheduling parameter pi1 from the plant (used when scheduling = 'input')", finite=False),
-    _in("pi3_in", "1/s2", "scheduling parameter pi3 from the plant (used when scheduling = 'input')", finite=False),
+    _in("z", "m", "measured depth"),
+    _in("w", "m/s", "measured vertical velocity"),
+    _in("theta", "rad", "measured pitch angle"),
+    _in("q", "rad/s", "measured pitch rate"),
+    _in("z_ref", "m", "commanded depth"),
+    _in("pi1_in", "1/s2", "scheduling parameter pi1 from the plant (used when scheduling = 'input')"),
+    _in("pi3_in", "1/s2", "scheduling parameter pi3 from the plant (used when scheduling = 'input')"),
     _out("delta_f", "rad", "commanded fin deflection including trim and feed-forward"),
     _out("delta_c", "rad", "commanded cavitator deflection including trim and feed-forward"),
     _out("gamma", "1", "QMM performance bound of the last sample"),
@@ -140,6 +143,12 @@ class QMMController(Fmi2Slave):
         super().__init__(**kwargs)
         self._ctl = None
 
+    def _own_data(self):
+        """Context reading the core's tables from this instance's resources, not the module's."""
+        if self.resource_dir is None:
+            return contextlib.nullcontext()
+        return using_data_dir(self.resource_dir / "scv_qmm" / "data")
+
     def _settings(self) -> "scv_qmm.ControllerSettings":
         values = {name: getattr(self, name) for name in _SETTING_NAMES}
         values["q1"] = (self.q1_z, self.q1_w, self.q1_theta, self.q1_q)
@@ -149,8 +158,8 @@ class QMMController(Fmi2Slave):
     def on_initialize(self) -> list:
         try:
             settings = self._settings()
-            with warnings.catch_warnings(record=True) as caught:  # e.g. a table for other settings
-                warnings.simplefilter("always")
+            with warnings.catch_warnings(record=True) as caught, self._own_data():
+                warnings.simplefilter("always")   # e.g. a table for other settings
                 self._ctl = make_controller(settings)
         except (ValueError, OSError) as exc:  # SettingsError (a ValueError), shipped tables
             return [str(exc)]
@@ -193,5 +202,6 @@ class QMMController(Fmi2Slave):
 
     def restore_core_state(self, data: bytes) -> None:
         if self._ctl is None:
-            self._ctl = make_controller(self._settings())
+            with self._own_data():
+                self._ctl = make_controller(self._settings())
         self._ctl.set_state(data)

@@ -54,6 +54,22 @@ typedef enum {
 #define PH_GET (PH_INIT | PH_STEP_COMPLETE | PH_STEP_FAILED | PH_TERMINATED | PH_ERROR)
 #define PH_SET (PH_INSTANTIATED | PH_INIT | PH_STEP_COMPLETE)
 
+/* The FMI functions whose call the state machine checks: index of shim_calls[] (shim_fmi2.c),
+ * the one table of the phases each may be called in. */
+typedef enum {
+    CALL_SET_DEBUG_LOGGING, CALL_SETUP_EXPERIMENT, CALL_ENTER_INIT, CALL_EXIT_INIT,
+    CALL_TERMINATE, CALL_RESET, CALL_DO_STEP, CALL_GET, CALL_SET, CALL_GET_REAL_STATUS,
+    CALL_GET_BOOLEAN_STATUS, CALL_GET_FMU_STATE, CALL_SET_FMU_STATE, CALL_FREE_FMU_STATE,
+    CALL_SERIALIZED_SIZE, CALL_SERIALIZE, CALL_DESERIALIZE, CALL_COUNT
+} shim_call;
+
+typedef struct {
+    const char *name;   /* FMI function name, as logged ("fmi2Get<T>" for every getter) */
+    int phases;         /* bit mask of shim_phase values in which the call is allowed */
+} shim_call_rule;
+
+extern const shim_call_rule shim_calls[CALL_COUNT] SHIM_HIDDEN;
+
 /* The inner (pythonfmu) library's entry points. */
 typedef struct {
     fmi2InstantiateTYPE *Instantiate;
@@ -80,6 +96,8 @@ typedef struct {
     fmi2DoStepTYPE *DoStep;
 } inner_api;
 
+typedef struct shim_state shim_state;   /* shim_state.c */
+
 typedef struct {
     fmi2CallbackFunctions host;      /* copy of the importer's callbacks */
     fmi2CallbackFunctions inner_cb;  /* what the inner library gets: our logger, us as env */
@@ -95,10 +113,13 @@ typedef struct {
     char **categories;
     size_t n_categories;
     fmi2Status logged;               /* worst status the inner logged during the current call */
+    shim_state *states;              /* live FMU states handed out by this instance */
 } shim_instance;
 
 /* shim_boot.c */
-const inner_api *shim_boot(char *why, size_t why_size) SHIM_HIDDEN;
+/* Load libpython, start Python (C hosts), load pythonfmu's library; NULL and ``why`` on failure.
+ * ``warning`` gets a problem worth telling the host once (e.g. a Python minor-version mismatch). */
+const inner_api *shim_boot(char *why, size_t why_size, char *warning, size_t warning_size) SHIM_HIDDEN;
 int shim_exiting(void) SHIM_HIDDEN;
 void shim_count_instance(int delta) SHIM_HIDDEN;
 
@@ -118,8 +139,11 @@ const char *shim_not_settable(const shim_var *v, shim_phase phase) SHIM_HIDDEN;
 int shim_known_category(const char *category) SHIM_HIDDEN;
 char *shim_strdup(const char *text) SHIM_HIDDEN;
 
+/* shim_state.c */
+void shim_free_states(shim_instance *s) SHIM_HIDDEN;
+
 /* shim_fmi2.c */
-int shim_allowed(shim_instance *s, int mask, const char *function) SHIM_HIDDEN;
+int shim_allowed(shim_instance *s, shim_call call, const char *function) SHIM_HIDDEN;
 fmi2Status shim_finish(shim_instance *s, const char *function, fmi2Status status) SHIM_HIDDEN;
 int shim_revive(shim_instance *s, const char *function) SHIM_HIDDEN;
 

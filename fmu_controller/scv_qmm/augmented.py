@@ -62,6 +62,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .certificate import normalised_min_eig
+from .datafiles import data_dir
 
 __all__ = ["FORMAT", "VERSION", "DATA_DIR", "augment", "AugmentedDesign", "load_design",
            "save_design", "design_path", "set_eigs", "NestedSets", "Selection",
@@ -203,9 +204,14 @@ _ARRAYS = ("Q", "P", "Y", "F", "X", "rho", "tau_c", "margins", "vertices", "Phi"
 
 def design_path(polytope: str, folder: Path | None = None, latency: int = 0) -> Path:
     """Shipped design file of a vertex set: ``data/augmented_<polytope>.npz`` (latency 0) or
-    ``data/augmented_<polytope>_lat1.npz`` (one sample of command latency)."""
+    ``data/augmented_<polytope>_lat1.npz`` (one sample of command latency).
+
+    ``folder`` defaults to :data:`DATA_DIR`, or to the folder of an enclosing
+    :func:`scv_qmm.datafiles.using_data_dir` (an FMU instance reading its own resources).
+    """
     tag = f"_lat{latency}" if latency else ""
-    return (DATA_DIR if folder is None else Path(folder)) / f"augmented_{polytope}{tag}.npz"
+    base = data_dir(DATA_DIR) if folder is None else Path(folder)
+    return base / f"augmented_{polytope}{tag}.npz"
 
 
 def save_design(des: AugmentedDesign, path: Path) -> None:
