@@ -66,7 +66,8 @@ def write(tmp_path, name="tiny", fmu_dir="fmus", scheme="gauss-seidel", stop=1.0
 
 def orchestrate(*args, cwd, env=None):
     run_env = {**os.environ, **(env or {})}
-    run_env.pop("SCV_FMU_DIR", None) if env is None else None
+    if "SCV_FMU_DIR" not in (env or {}):
+        run_env.pop("SCV_FMU_DIR", None)
     return subprocess.run([sys.executable, str(REPO / "orchestrate.py"), *map(str, args)],
                           cwd=cwd, capture_output=True, text=True, env=run_env, timeout=120)
 
@@ -261,13 +262,13 @@ def test_check_probes_the_fmus_and_reports_a_refusal_at_t0(fmu_dir, tmp_path, ex
 
 def test_check_passes_what_only_fails_later_and_leaves_nothing_behind(fmu_dir, tmp_path):
     scen = write(tmp_path, fmu_dir=fmu_dir, plant_extra=", fail_at: 0.5")
-    before = set(Path(os.environ.get("TMPDIR", "/tmp")).glob("orchestrator-check-tiny-*"))
-    proc = orchestrate(scen, "--check", cwd=tmp_path)
+    private = tmp_path / "tmp"          # its own TMPDIR: other tests' probes run in parallel
+    private.mkdir()
+    proc = orchestrate(scen, "--check", cwd=tmp_path, env={"TMPDIR": str(private)})
     assert proc.returncode == 0, proc.stderr
     assert "tiny: OK (2 instances, 2 connections, 100 steps of 0.01 s); probe: initialised and " \
            "did the first step" in proc.stdout
-    after = set(Path(os.environ.get("TMPDIR", "/tmp")).glob("orchestrator-check-tiny-*"))
-    assert after == before                                     # the probe's folder is removed
+    assert not list(private.glob("orchestrator-*"))            # the probe's folder is removed
     assert orchestrate(scen, "--quiet", "--no-plots", cwd=tmp_path).returncode == 3  # at 0.5 s
 
 
