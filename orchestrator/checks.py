@@ -33,6 +33,11 @@ if TYPE_CHECKING:
 
 #: Base step used when neither the scenario nor any FMU's DefaultExperiment gives one [s].
 DEFAULT_STEP = 0.008
+#: Most base steps of one run (a bound on its time; 10 h at 1 ms is 3.6e7 steps).
+MAX_STEPS = 100_000_000
+#: Most values the recorders may hold (8 bytes each: 800 MB); 10 h at 8 ms with the default
+#: recording of the shipped scenarios and ``decimation: 10`` fits.
+MAX_RECORDED_VALUES = 100_000_000
 _TYPES = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
           "String": "String"}
 _SECTIONS = ("system.instances", "system.connections", "system.coupling", "run.start_time",
@@ -214,6 +219,11 @@ def _base_step(c: _Checker) -> float:
         de = md.defaultExperiment if md else None
         if de is not None and de.stepSize is not None:
             declared[inst] = float(de.stepSize)
+    bad = {k: v for k, v in declared.items() if not (math.isfinite(v) and v > 0)}
+    if bad:
+        c.fail("run.step_size", f"the default experiment of {', '.join(bad)} has no usable "
+                                "stepSize; set run.step_size")
+        return DEFAULT_STEP
     values = sorted(set(declared.values()))
     if not values:
         return DEFAULT_STEP
@@ -225,13 +235,28 @@ def _base_step(c: _Checker) -> float:
 
 
 def _check_time(c: _Checker, step: float) -> tuple[int, dict[str, int]]:
-    """Time span and per-instance steps as integer step counts; returns (n_steps, multiples)."""
+    """Time span and per-instance steps as integer step counts; returns (n_steps, multiples).
+
+    Refused: a span that is not a whole number of steps, zero steps (``stop_time: 1e-9``,
+    ``step_size: 1e300``), more than :data:`MAX_STEPS` steps, spans and ratios that overflow.
+    """
     run = c.scenario.run
     n_steps = 0
     duration = run.stop_time - run.start_time
-    if duration <= 0:
+    if not math.isfinite(duration):
+        c.fail("run.stop_time", f"the run from {run.start_time:g} s to {run.stop_time:g} s is "
+                                "too long to compute (the span overflows)")
+    elif duration <= 0:
         c.fail("run.stop_time", f"stop_time {run.stop_time:g} s must be after start_time "
                                 f"{run.start_time:g} s")
+    elif not duration / step <= MAX_STEPS + 0.5:
+        c.fail("run.stop_time", f"the run ({duration:g} s) has {duration / step:.4g} steps of "
+                                f"{step:g} s, more than the limit of {MAX_STEPS}; use a shorter "
+                                "run or a larger step_size")
+    elif duration / step < 1.0 - STEP_TOL:
+        c.fail("run.stop_time", f"the run ({duration:g} s) is shorter than one step of {step:g} "
+                                "s: nothing would be simulated; use a longer run or a smaller "
+                                "step_size")
     else:
         n = steps_of(duration, step)
         if n is None:
@@ -258,6 +283,14 @@ def _check_time(c: _Checker, step: float) -> tuple[int, dict[str, int]]:
     return n_steps, multiples
 
 
+def _event_step(time: float, start: float, step: float) -> int | None:
+    """k of the first point t_k >= ``time`` (within STEP_TOL), None when it overflows."""
+    ratio = (time - start) / step
+    if not math.isfinite(ratio) or abs(ratio) > 2.0 * MAX_STEPS:
+        return None
+    return math.ceil(ratio - STEP_TOL)
+
+
 def _check_events(c: _Checker, step: float, n_steps: int,
                   connected: dict[str, int]) -> list[TimedEvent]:
     """Timed events: time range, grid (warning when off it), settable targets."""
@@ -265,8 +298,12 @@ def _check_events(c: _Checker, step: float, n_steps: int,
     events: list[TimedEvent] = []
     for i, ev in enumerate(run.events):
         path = f"run.events[{i}]"
-        k = math.ceil((ev.time - run.start_time) / step - STEP_TOL)
-        if ev.time < run.start_time - STEP_TOL * step:
+        k = _event_step(ev.time, run.start_time, step)
+        if k is None:
+            c.fail(f"{path}.time", f"{ev.time:g} s is far outside the run [{run.start_time:g}, "
+                                   f"{run.stop_time:g}] s: never applied")
+            k = 0
+        elif ev.time < run.start_time - STEP_TOL * step:
             c.fail(f"{path}.time", f"{ev.time:g} s is before start_time {run.start_time:g} s")
         elif n_steps and k >= n_steps:
             c.fail(f"{path}.time", f"{ev.time:g} s is at or after the last step's start "
@@ -299,6 +336,28 @@ def _check_events(c: _Checker, step: float, n_steps: int,
                 assignments.append(Assignment(ref, value))
         events.append(TimedEvent(max(k, 0), ev.time, tuple(assignments)))
     return sorted(events, key=lambda e: e.step)
+
+
+def recorded_values(n_steps: int, decimation: int, record: int, metrics: int) -> int:
+    """Values the two recorders hold for a run: ``result.csv``'s ``record`` columns every
+    ``decimation``-th point, the metrics recorder's ``metrics`` columns at every point."""
+    return (n_steps // decimation + 2) * record + (n_steps + 2) * metrics
+
+
+def _check_memory(c: _Checker, n_steps: int, decimation: int, record: list[VarRef],
+                  metrics: dict[str, VarRef], links: list[Link]) -> None:
+    """The recorders' arrays are preallocated: refuse a run whose rows would not fit
+    :data:`MAX_RECORDED_VALUES` (the limit says how to fit: decimation, fewer signals)."""
+    refs = set(metrics.values())
+    refs |= {lk.target for lk in links if lk.source in refs}   # the applied inputs
+    need = recorded_values(n_steps, decimation, len(record), len(refs))
+    if need > MAX_RECORDED_VALUES:
+        c.fail("run.stop_time", f"the run would record {need:.3g} values ({n_steps} steps, "
+                                f"{len(record)} signals every {decimation} point(s), {len(refs)} "
+                                f"metric signals every point), more than the limit of "
+                                f"{MAX_RECORDED_VALUES:.3g} ({MAX_RECORDED_VALUES * 8 >> 20} MiB); "
+                                "shorten the run, record fewer signals or raise "
+                                "run.record.decimation")
 
 
 def _check_stop_conditions(c: _Checker) -> list[StopWhen]:
@@ -405,6 +464,7 @@ def build_plan(scenario: Scenario, source: str, paths: dict[str, Path],
     events = _check_events(c, step, n_steps, connected)
     record, metrics = _check_signals(c, connected)
     stop_when = _check_stop_conditions(c)
+    _check_memory(c, n_steps, scenario.run.record.decimation, record, metrics, links)
     if c.problems:
         raise ScenarioError(source, sorted(c.problems, key=_rank))
     config = MasterConfig(

@@ -8,6 +8,7 @@ readable message and a non-zero exit status, never a traceback.
     +-- ProblemsError(ValueError)        an input file is wrong (all problems, with YAML paths)
     |   +-- ScenarioError                the scenario file or its FMUs do not fit
     +-- OutputExistsError(FileExistsError)   the results folder would be overwritten
+    +-- OutputError                      the results folder cannot or must not be used
     +-- FmuLoadError                     an FMU cannot be unpacked or instantiated
     +-- SimulationError(RuntimeError)    an FMU failed during the run
         +-- FmuCallError                 one FMI call returned Error/Fatal (or Discard)
@@ -20,6 +21,15 @@ from dataclasses import dataclass
 
 class OrchestratorError(Exception):
     """Base class of every error the orchestrator reports to the user."""
+
+
+def shown(value: object, limit: int = 60) -> str:
+    """``repr(value)`` for a message, cut to ``limit`` characters; an integer with too many
+    digits to print (Python refuses over 4300) is described by its number of digits."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 @dataclass(frozen=True)
@@ -71,6 +81,11 @@ class ScenarioError(ProblemsError):
 
 class OutputExistsError(OrchestratorError, FileExistsError):
     """The output folder already holds results and ``--force`` was not given."""
+
+
+class OutputError(OrchestratorError):
+    """The output folder cannot or must not be used (``/``, the home folder, a dangling
+    symbolic link, a path below a file, ...)."""
 
 
 class FmuLoadError(OrchestratorError):

@@ -7,8 +7,11 @@ dataclasses, never the YAML nor fmpy.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Literal, Union
+
+from .errors import shown
 
 #: FMI 2.0 base types the master moves (Enumeration travels as Integer).
 VarType = Literal["Real", "Integer", "Boolean", "String"]
@@ -16,11 +19,18 @@ Value = Union[float, int, bool, str]
 Scheme = Literal["gauss-seidel", "jacobi"]
 #: Tolerance on step counts: |n - round(n)| must stay below this.
 STEP_TOL = 1e-6
+#: FMI 2.0 ``fmi2Integer`` is a C ``int``: values outside this range are refused, not wrapped.
+INT32_MIN, INT32_MAX = -2**31, 2**31 - 1
 
 
 def steps_of(duration: float, step: float) -> int | None:
     """Return ``duration / step`` as an int if it is one within :data:`STEP_TOL`, else None."""
-    ratio = duration / step
+    try:
+        ratio = duration / step
+    except (OverflowError, ZeroDivisionError):
+        return None
+    if not math.isfinite(ratio):
+        return None
     n = round(ratio)
     return int(n) if abs(ratio - n) <= STEP_TOL else None
 
@@ -34,8 +44,15 @@ def convert_value(var_type: VarType, value: Any) -> Value:
         With a message saying what the variable expects.
     """
     if var_type == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool):
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:
+            raise ValueError(f"is a Real variable and {shown(value)} is too large for a "
+                             "floating-point number") from None
     if var_type == "Integer" and isinstance(value, int) and not isinstance(value, bool):
+        if not INT32_MIN <= value <= INT32_MAX:
+            raise ValueError(f"is an Integer variable (32-bit) and {shown(value)} is outside "
+                             f"[{INT32_MIN}, {INT32_MAX}]")
         return value
     if var_type == "Boolean" and isinstance(value, bool):
         return value
@@ -45,7 +62,7 @@ def convert_value(var_type: VarType, value: Any) -> Value:
         return str(value)              # `command_latency: 1` in YAML is the text "1"
     expected = {"Real": "a number", "Integer": "an integer", "Boolean": "true or false",
                 "String": "a string (or an integer, written as its digits)"}[var_type]
-    raise ValueError(f"is a {var_type} variable and expects {expected}, got {value!r}")
+    raise ValueError(f"is a {var_type} variable and expects {expected}, got {shown(value)}")
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 from fmpy import read_model_description
 from fmpy.model_description import ValidationError
 
-from .errors import Problem
+from .errors import Problem, shown
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription
@@ -117,10 +117,19 @@ def read_descriptions(scenario: Scenario, scenario_dir: Path, fmu_dir: Path | No
     problems: list[Problem] = []
     cache: dict[Path, ModelDescription | None] = {}
     for name, spec in scenario.system.instances.items():
-        path = resolve_fmu_path(spec.fmu, scenario_dir, fmu_dir)
+        where = f"system.instances.{name}.fmu"
+        try:
+            path = resolve_fmu_path(spec.fmu, scenario_dir, fmu_dir)
+        except (OSError, ValueError, RuntimeError) as exc:  # NUL byte, too long, symlink loop
+            problems.append(Problem(where, f"unusable FMU path {shown(spec.fmu)}: {exc}"))
+            descriptions[name] = None
+            continue
         paths[name] = path
         if path not in cache:
-            md, found = _read_one(path, spec.fmu, f"system.instances.{name}.fmu")
+            try:
+                md, found = _read_one(path, spec.fmu, where)
+            except (OSError, ValueError, RuntimeError) as exc:
+                md, found = None, [Problem(where, f"cannot read {shown(str(path))}: {exc}")]
             cache[path] = md
             problems.extend(found)
         descriptions[name] = cache[path]

@@ -22,24 +22,43 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import yaml
-from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
-                      model_validator)
+from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field,
+                      ValidationError, model_validator)
 
-from .errors import Problem, ProblemsError, ScenarioError
+from .errors import Problem, ProblemsError, ScenarioError, shown
 
-#: Real-valued scalar of the file: a YAML int or float, never a string or a bool.
-Seconds = Annotated[float, Field(strict=True, allow_inf_nan=False)]
-PositiveSeconds = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0.0)]
 ScalarValue = Union[bool, int, float, str]
 
 
 def _scalar(value: Any) -> ScalarValue:
     """Accept a YAML scalar (bool, int, finite float, string) as a variable value."""
     if isinstance(value, float) and not math.isfinite(value):
-        raise ValueError(f"value must be finite, got {value!r}")
+        raise ValueError(f"value must be finite, got {shown(value)}")
     if isinstance(value, (bool, int, float, str)):
         return value
     raise ValueError(f"expected a number, a boolean or a string, got {type(value).__name__}")
+
+
+#: A variable's value in ``parameters``, ``inputs`` or an event's ``set``, checked per key (so
+#: a problem's YAML path ends with the variable's name).
+VariableValue = Annotated[Any, AfterValidator(_scalar)]
+
+
+def _time_value(value: Any) -> Any:
+    """An integer too large for a float is refused (like inf) instead of overflowing later."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        try:
+            return float(value)
+        except OverflowError:
+            raise ValueError(f"{shown(value)} is too large for a floating-point number"
+                             ) from None
+    return value
+
+
+#: Real-valued scalar of the file: a YAML int or float, never a string or a bool.
+Seconds = Annotated[float, BeforeValidator(_time_value), Field(strict=True, allow_inf_nan=False)]
+PositiveSeconds = Annotated[float, BeforeValidator(_time_value),
+                            Field(strict=True, allow_inf_nan=False, gt=0.0)]
 
 
 class _Section(BaseModel):
@@ -53,19 +72,14 @@ class InstanceSpec(_Section):
 
     fmu: str
     """Path of the ``.fmu`` file; a relative path is resolved against the scenario's folder."""
-    parameters: dict[str, Any] = {}
+    parameters: dict[str, VariableValue] = {}
     """Values of variables with causality ``parameter``, set in initialisation mode."""
-    inputs: dict[str, Any] = {}
+    inputs: dict[str, VariableValue] = {}
     """Start values of (unconnected) inputs, set in initialisation mode."""
     step_size: PositiveSeconds | None = None
     """Communication step of this instance [s]; an integer multiple of ``run.step_size``."""
     logging: bool = True
     """``loggingOn`` passed to fmi2Instantiate (pythonfmu drops every message when false)."""
-
-    @field_validator("parameters", "inputs")
-    @classmethod
-    def _values(cls, values: dict[str, Any]) -> dict[str, ScalarValue]:
-        return {k: _scalar(v) for k, v in values.items()}
 
 
 class ConnectionSpec(_Section):
@@ -99,14 +113,9 @@ class EventSpec(_Section):
     """A timed event: values set at the first communication point t_k >= ``time``."""
 
     time: Seconds
-    set: dict[str, Any] = Field(min_length=1)
+    set: dict[str, VariableValue] = Field(min_length=1)
     """``instance.variable: value`` (inputs, or parameters with variability tunable)."""
     description: str = ""
-
-    @field_validator("set")
-    @classmethod
-    def _values(cls, values: dict[str, Any]) -> dict[str, ScalarValue]:
-        return {k: _scalar(v) for k, v in values.items()}
 
 
 class RecordSpec(_Section):
@@ -225,7 +234,7 @@ def report_problems(scenario: Scenario) -> tuple[list[Problem], dict[str, str], 
                 roles[key] = value
             else:
                 problems.append(Problem(f"metrics.{key}", f"expected 'instance.variable', got "
-                                                         f"{value!r}"))
+                                                         f"{shown(value)}"))
         elif key in allowed_options:
             options[key] = value
         else:
@@ -328,7 +337,7 @@ def problem_from_error(error: dict[str, Any], keys_at: Any,
                         "e.g. 8.0e-3, or plain 0.008)")
     if isinstance(value, (dict, list)) or kind == "value_error":  # validators name the value
         return Problem(format_path(loc), message)
-    return Problem(format_path(loc), f"{message}, got {value!r}")
+    return Problem(format_path(loc), f"{message}, got {shown(value)}")
 
 
 def parse_scenario(data: Any, source: str, default_name: str = "scenario") -> Scenario:
@@ -391,19 +400,84 @@ def load_scenario(path: str | Path) -> Scenario:
                           default_name=file_stem(path, "scenario"))
 
 
+#: Largest scenario or campaign file read [bytes]; a larger file is refused before parsing.
+MAX_FILE_BYTES = 1_000_000
+#: Deepest nesting of mappings and lists in a scenario or campaign file.
+MAX_DEPTH = 32
+
+
+class StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping and nesting deeper
+    than :data:`MAX_DEPTH` (both with the line number), instead of keeping the last value or
+    running out of stack."""
+
+    def __init__(self, stream: Any) -> None:
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:  # noqa: D102 - PyYAML hook
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"nested deeper than {MAX_DEPTH} levels",
+                    self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:  # noqa: D102
+        if isinstance(node, yaml.MappingNode):
+            self.flatten_mapping(node)
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.get(key)
+                except TypeError:  # an unhashable key: PyYAML reports it below
+                    continue
+                seen.setdefault(key, key_node.start_mark.line + 1)
+                if first is not None:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"key {shown(key)} is given twice (first on line {first}); "
+                                    "give each key once", key_node.start_mark)
+        return super().construct_mapping(node, deep)
+
+
 def read_yaml(path: Path, error: type[ProblemsError]) -> Any:
-    """Parse a YAML file; unreadable or malformed files raise ``error`` with line and column."""
+    """Parse a YAML file with :class:`StrictLoader`.
+
+    Unreadable files (also: not UTF-8, over :data:`MAX_FILE_BYTES`), malformed YAML,
+    duplicate keys and too deep nesting raise ``error`` with line and column.
+    """
+    def refuse(message: str) -> ProblemsError:
+        return error(str(path), [Problem("", message)])
+
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as stream:
+            raw = stream.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
-        raise error(str(path), [Problem("", f"cannot read the file: {exc.strerror}")]) from None
+        raise refuse(f"cannot read the file: {exc.strerror or exc}") from None
+    except ValueError as exc:  # e.g. a NUL byte in the path
+        raise refuse(f"cannot read the file: {exc}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise refuse(f"the file is larger than {MAX_FILE_BYTES} bytes, the limit for a "
+                     "scenario or campaign file")
     try:
-        return yaml.safe_load(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise refuse(f"the file is not UTF-8 text (byte {exc.start}, line {line}: "
+                     f"{exc.reason})") from None
+    try:
+        return yaml.load(text, Loader=StrictLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
         what = getattr(exc, "problem", None) or str(exc)
-        raise error(str(path), [Problem("", f"malformed YAML, {where}{what}")]) from None
+        raise refuse(f"malformed YAML, {where}{what}") from None
+    except RecursionError:  # belt and braces: MAX_DEPTH keeps the composer far from it
+        raise refuse(f"nested deeper than {MAX_DEPTH} levels") from None
 
 
 def file_stem(path: Path, default: str) -> str:

@@ -77,7 +77,7 @@ def test_wrong_types_and_values(path, value, pattern):
 def test_parameter_values_must_be_scalars():
     data = scenario()
     data["system"]["instances"] = {"plant": {"fmu": "p.fmu", "parameters": {"k": [1, 2]}}}
-    with pytest.raises(ScenarioError, match=r"system\.instances\.plant\.parameters: expected a "
+    with pytest.raises(ScenarioError, match=r"system\.instances\.plant\.parameters\.k: expected a "
                                             r"number, a boolean or a string, got list"):
         parse_scenario(data, "x.yaml")
 
