@@ -57,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
                                             "else results/<scenario name>/ in the current folder)")
     p.add_argument("--force", action="store_true",
                    help="overwrite the results in an existing output folder")
+    p.add_argument("--allow-any-out", action="store_true",
+                   help="write also when --out is /, the home folder or a parent of the current "
+                        "folder (refused otherwise)")
     p.add_argument("--quiet", action="store_true",
                    help="no progress bar and no closing summary line")
     p.add_argument("--realtime", action="store_true",
@@ -185,7 +188,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         options = RunOptions(
             scenario=args.scenario, out=args.out, force=args.force, realtime=args.realtime,
             progress=not args.quiet and sys.stderr.isatty(), fmu_dir=args.fmu_dir,
-            plots=not args.no_plots)
+            plots=not args.no_plots, allow_any_out=args.allow_any_out)
         with collector:
             report = run(options)
     except FmuLoadError as exc:

@@ -11,6 +11,7 @@ import contextlib
 import json
 import logging
 import math
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +21,7 @@ import numpy as np
 
 from . import __version__
 from .checks import build_plan
-from .errors import OutputExistsError
+from .errors import OutputError, OutputExistsError
 from .fmu import open_slaves
 from .master import Master, Observer, RunOutcome
 from .metrics import (STEP_RESPONSE_KEYS, compute_segments, core_metrics, end_reason,
@@ -57,6 +58,8 @@ class RunOptions:
     """FMU override folder (else ``$SCV_FMU_DIR``)."""
     plots: bool = True
     """Write the PNG plots."""
+    allow_any_out: bool = False
+    """Write also into ``/``, the home folder or a parent of the current folder."""
 
 
 @dataclass(frozen=True)
@@ -88,6 +91,44 @@ def output_files(plan: RunPlan) -> list[str]:
             *(f"{f.instance}.log" for f in plan.fmus)]
 
 
+def folder_name(name: str) -> str:
+    """A scenario name as the name of one folder under ``results/``: characters other than
+    letters, digits, ``_ . -`` and leading dots become ``_`` (``..`` must not name the
+    current folder)."""
+    safe = "".join(c if c.isalnum() or c in "_.-" else "_" for c in name)
+    stripped = safe.lstrip(".")
+    return "_" * (len(safe) - len(stripped)) + stripped or "scenario"
+
+
+def guard_output(out: Path, allow_any: bool = False) -> None:
+    """Refuse an output folder a run must not write into: ``/``, the home folder, a parent of
+    the current folder (unless ``allow_any``), a dangling symbolic link, a path below a file.
+
+    Raises
+    ------
+    OutputError
+    """
+    try:
+        if out.is_symlink() and not out.exists():
+            raise OutputError(f"output {out} is a symbolic link to nothing; choose another --out")
+        resolved = out.resolve()
+        ancestor = next((p for p in (resolved, *resolved.parents) if p.exists()), None)
+        if ancestor is not None and not ancestor.is_dir():
+            raise OutputError(f"output {out}: {ancestor} is a file, not a folder; choose "
+                              "another --out")
+        if allow_any:
+            return
+        cwd = Path.cwd().resolve()
+        home = Path.home().resolve() if os.environ.get("HOME") else None
+        if resolved == Path(resolved.anchor) or resolved == home or resolved in cwd.parents:
+            what = ("the root folder" if resolved == Path(resolved.anchor) else
+                    "your home folder" if resolved == home else "a parent of the current folder")
+            raise OutputError(f"output {out} is {what}; a run writes result files there. "
+                              "Choose a folder of its own, or pass --allow-any-out to insist")
+    except (OSError, RuntimeError, ValueError) as exc:  # a symlink loop, a NUL byte, ...
+        raise OutputError(f"output {out} cannot be used: {exc}") from None
+
+
 def claim_output(out: Path, plan: RunPlan, force: bool) -> None:
     """Make sure writing to ``out`` loses nothing.
 
@@ -101,13 +142,12 @@ def claim_output(out: Path, plan: RunPlan, force: bool) -> None:
     """
     if out.exists() and not out.is_dir():
         raise OutputExistsError(f"output {out} exists and is not a folder; choose another --out")
-    if not out.is_dir() or not any(out.iterdir()):
-        return
-    if not force:
-        raise OutputExistsError(f"output folder {out} already holds results; pass --force to "
-                                "overwrite them or --out DIR to write elsewhere")
-    for name in output_files(plan):
-        (out / name).unlink(missing_ok=True)
+    if out.is_dir() and any(out.iterdir()):
+        if not force:
+            raise OutputExistsError(f"output folder {out} already holds results; pass --force to "
+                                    "overwrite them or --out DIR to write elsewhere")
+        for name in output_files(plan):
+            (out / name).unlink(missing_ok=True)
 
 
 @contextlib.contextmanager
@@ -290,9 +330,14 @@ def run(options: RunOptions) -> RunReport:
     plan = prepare(options.scenario, options.fmu_dir)
     for warning in plan.warnings:
         log.warning("%s", warning)
-    out = options.out or Path(plan.output or Path("results") / plan.name)
+    out = options.out or Path(plan.output or Path("results") / folder_name(plan.name))
+    guard_output(out, options.allow_any_out)
     claim_output(out, plan, options.force)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create the output folder {out}: {exc.strerror or exc}"
+                          ) from None
     cfg = plan.master
     csv_rec = Recorder(plan.record, cfg.n_steps, plan.decimation)
     metric_rec = Recorder(tuple(dict.fromkeys([*plan.metric_signals.values(),

@@ -113,3 +113,41 @@ def test_outcome_file_carries_the_kind_and_every_problem(scenario, tmp_path):
     scenario.write_text(SCENARIO)
     assert main([str(scenario), "--check", "--outcome", str(outcome)]) == EXIT_OK
     assert json.loads(outcome.read_text())["kind"] == "ok"
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda p: p.write_bytes(b"name: tiny\n\xff\n"), "the file is not UTF-8 text"),
+    (lambda p: p.write_text(SCENARIO.replace("{stop_time: 0.1}", "{stop_time: 1.0e-9}")),
+     "run.stop_time: the run (1e-09 s) is shorter than one step"),
+    (lambda p: p.write_text(SCENARIO.replace("{stop_time: 0.1}", "{stop_time: 1.0e+308}")),
+     "run.stop_time: the run (1e+308 s) has"),
+    (lambda p: p.write_text(SCENARIO.replace("k: 2.0", "k: 2.0, k: 3.0")),
+     "key 'k' is given twice"),
+    (lambda p: p.write_text(SCENARIO.replace("fmus/Tiny.fmu", "'fmus/Ti\\0ny.fmu'")),
+     "system.instances.a.fmu: "),
+])
+@pytest.mark.parametrize("check", [True, False])
+def test_hostile_scenarios_exit_2_with_the_path_in_check_and_run(scenario, tmp_path, capsys,
+                                                                 change, message, check):
+    change(scenario)
+    out = tmp_path / "out"
+    args = [str(scenario), "--out", str(out)] + (["--check"] if check else [])
+    assert main(args) == EXIT_INPUT
+    err = capsys.readouterr().err
+    assert message in err and "internal error" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("out", ["/", "..", "dangling", "file/below"])
+def test_dangerous_or_unusable_out_is_refused_before_writing(scenario, tmp_path, monkeypatch,
+                                                             capsys, out):
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    (work / "dangling").symlink_to(work / "nowhere")
+    (work / "file").write_text("x")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert main([str(scenario), "--out", out, "--force", "--no-plots"]) == EXIT_INPUT
+    assert "error: output" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    assert sorted(p.name for p in work.iterdir()) == ["dangling", "file"]
