@@ -32,6 +32,11 @@ _CHOICES = {
 
 _MAY_BE_ZERO = ("eps",)
 
+MAX_DELAY_SAMPLES = 64
+"""Largest cavity delay ``d = round(L / V / Ts)`` in samples: the delayed-state history and
+the augmented model grow with d, so ``Ts`` is bounded below by ``L / V / 64.5`` (0.37 ms with
+the defaults L = 1.8 m, V = 75 m/s; the default Ts = 8 ms gives d = 3)."""
+
 
 MODES = _CHOICES["mode"]
 """Online modes of the controller (``ControllerSettings.mode``)."""
@@ -190,6 +195,10 @@ class ControllerSettings:
         if not out and self.Ts > (self.L / self.V):
             out.append(f"Ts: {self.Ts} s exceeds the cavity delay L/V = {self.L / self.V} s; "
                        "the delayed-state model needs d >= 1 samples")
+        elif not out and not (self.L / self.V) / self.Ts < MAX_DELAY_SAMPLES + 0.5:
+            out.append(f"Ts: {self.Ts} s makes the cavity delay L/V = {self.L / self.V:.4g} s "
+                       f"more than {MAX_DELAY_SAMPLES} samples (d = round(L/V/Ts)); use Ts >= "
+                       f"{(self.L / self.V) / (MAX_DELAY_SAMPLES + 0.5):.4g} s")
         if not out and not self._Rc() > self.R:
             out.append(f"R: the vehicle radius {self.R} m must be smaller than the design "
                        f"model's cavity radius at L ({self._Rc():.4g} m); check R, Rn, sigma, "

@@ -227,3 +227,23 @@ def test_governor_logic_bisects_toward_the_target():
     assert govern(1.0, 0.5, feasible, 8) == 0.5   # last applied not feasible -> its attempt
     z = govern(1.0, 0.5, feasible, 8, retreat=0.1)  # ... unless the retreat is feasible
     assert 0.1 < z <= 0.3
+
+
+@pytest.mark.parametrize("kw", [dict(Ts=1e-300), dict(Ts=5e-324), dict(Ts=1e-6),
+                                dict(V=1e-300), dict(L=1e300)])
+def test_a_delay_beyond_the_documented_bound_is_refused_before_any_allocation(kw):
+    from scv_qmm.settings import MAX_DELAY_SAMPLES
+    probs = ControllerSettings(**kw).problems()
+    assert any(p.startswith("Ts:") and f"more than {MAX_DELAY_SAMPLES} samples" in p
+               for p in probs), probs
+    with pytest.raises(SettingsError, match="Ts"):
+        QMMController(ControllerSettings(**kw))
+
+
+def test_delay_bound_boundary_both_ways():
+    from scv_qmm.settings import MAX_DELAY_SAMPLES
+    tau = ControllerSettings().L / ControllerSettings().V
+    assert ControllerSettings().delay == 3
+    at_limit = ControllerSettings(Ts=tau / MAX_DELAY_SAMPLES)
+    assert at_limit.problems() == [] and at_limit.delay == MAX_DELAY_SAMPLES
+    assert ControllerSettings(Ts=tau / (MAX_DELAY_SAMPLES + 1)).problems()
