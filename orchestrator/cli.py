@@ -7,7 +7,8 @@ Exit status: 0 the run completed (or a stop condition ended it); 2 bad input (sc
 file, output folder, options: one readable message per problem, nothing simulated; with
 ``--check`` also what the probe of the FMUs found them refuse at t0); 3 an FMU stopped the run
 (Discard, Error or Fatal; partial results written) or could not be instantiated; 130
-interrupted (partial results written); 1 internal error. No traceback is shown unless
+interrupted by SIGINT (Ctrl-C), 143 by SIGTERM (both: partial results and summary.json
+written when the run had started, FMUs freed, temporary folders removed); 1 internal error. No traceback is shown unless
 ``--log-level debug``. ``--outcome FILE`` writes the same outcome as JSON
 (:mod:`orchestrator.outcome`).
 """
@@ -16,11 +17,13 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from . import signals
 from .errors import FmuLoadError, OrchestratorError, ProblemsError
 from .outcome import FmuErrorCollector, write_outcome
 from .resolve import FMU_DIR_ENV
@@ -29,6 +32,7 @@ from .reports import load_report
 from .runner import SUMMARY_JSON, RunOptions, RunReport, prepare, run
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_SIMULATION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_TERMINATED = 143
 
 
 class _ShortNames(logging.Formatter):
@@ -50,8 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="orchestrate", description="Run an FMI 2.0 co-simulation scenario with fmpy.",
         epilog=f"FMU override: --fmu-dir DIR, else ${FMU_DIR_ENV}; an FMU whose file name exists "
                "in that folder is taken from it. Exit: 0 done, 2 bad input, 3 an FMU stopped the "
-               "run (partial results written), 130 interrupted. Campaigns: orchestrate sweep "
-               "CAMPAIGN.yaml (see orchestrate sweep --help).")
+               "run (partial results written), 130 interrupted (SIGINT), 143 terminated "
+               "(SIGTERM). Campaigns: orchestrate sweep CAMPAIGN.yaml (see orchestrate sweep "
+               "--help).")
     p.add_argument("scenario", type=Path, help="scenario YAML file")
     p.add_argument("--out", type=Path, help="output folder (default: run.output of the scenario, "
                                             "else results/<scenario name>/ in the current folder)")
@@ -181,16 +186,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
 
     try:
-        if args.check:
+        with signals.handled():
+            if args.check:
+                with collector:
+                    code, kind, message = _check(args, log, collector.errors)
+                return finish(code, kind, message)
+            options = RunOptions(
+                scenario=args.scenario, out=args.out, force=args.force, realtime=args.realtime,
+                progress=not args.quiet and sys.stderr.isatty(), fmu_dir=args.fmu_dir,
+                plots=not args.no_plots, allow_any_out=args.allow_any_out)
             with collector:
-                code, kind, message = _check(args, log, collector.errors)
-            return finish(code, kind, message)
-        options = RunOptions(
-            scenario=args.scenario, out=args.out, force=args.force, realtime=args.realtime,
-            progress=not args.quiet and sys.stderr.isatty(), fmu_dir=args.fmu_dir,
-            plots=not args.no_plots, allow_any_out=args.allow_any_out)
-        with collector:
-            report = run(options)
+                report = run(options)
     except FmuLoadError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return finish(EXIT_SIMULATION, "load", str(exc))
@@ -201,9 +207,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OrchestratorError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return finish(EXIT_INPUT, "input", str(exc))
-    except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
-        return finish(EXIT_INTERRUPTED, "interrupted", "interrupted by the user")
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", None)
+        what = "the user (SIGINT)" if signum in (None, signal.SIGINT) else signals.name(signum)
+        print(f"error: interrupted by {what}", file=sys.stderr)
+        return finish(signals.exit_status(signum), "interrupted", f"interrupted by {what}")
     except Exception as exc:  # noqa: BLE001 - last resort: one line, traceback only on debug
         log.debug("internal error", exc_info=True)
         print(f"internal error: {type(exc).__name__}: {exc} (rerun with --log-level debug for "
@@ -224,7 +232,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: run stopped at t = {stop.time:.6g} s ({stop.phase}): {stop.message}; "
               f"partial results ({rows} rows up to t = {report.outcome.final_time:.6g} s) in "
               f"{report.out_dir}", file=sys.stderr)
-        code = EXIT_INTERRUPTED if stop.status == "interrupted" else EXIT_SIMULATION
+        code = (signals.exit_status(stop.signum) if stop.status == "interrupted"
+                else EXIT_SIMULATION)
         return finish(code, stop.status, stop.message, stopped=stopped, summary=SUMMARY_JSON)
     if not args.quiet:
         print("\n".join([_closing_line(report), *segment_lines(report.summary)]))

@@ -20,8 +20,9 @@ Semantics (pinned by ``tests/unit/orchestrator/test_orch_master.py``):
   transfer (the previous step's), so record its source output instead;
 - Discard (doStep) or an Error/Fatal status anywhere stops the loop cleanly: the rows sampled so
   far (up to t_k of the failing step) are kept, the outcome says which instance, which call and
-  at which time; fmi2Terminate is then called on every slave that is still healthy. Ctrl-C
-  stops the same way.
+  at which time; fmi2Terminate is then called on every slave that is still healthy. SIGINT and
+  SIGTERM stop the same way, between two steps (:mod:`orchestrator.signals` holds them off
+  during FMI calls).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import signals
 from .errors import FmuCallError, status_name
 from .plan import Assignment, MasterConfig, Value, VarRef, VarType
 from .slave import Slave, SlaveState, StepStatus
@@ -67,6 +69,16 @@ class StopInfo:
     function: str
     phase: str
     message: str
+    signum: int | None = None
+    """The signal that interrupted the run (SIGINT, SIGTERM), when ``status`` is interrupted."""
+
+
+def interrupted(time: float, phase: str, signum: int | None) -> StopInfo:
+    """The stop of a run interrupted by ``signum`` (None: a KeyboardInterrupt of unknown
+    origin, counted as SIGINT)."""
+    how = "interrupted by the user (SIGINT)" if signum in (None, signals.signal.SIGINT) else \
+        f"interrupted by {signals.name(signum)}"
+    return StopInfo(time, None, "interrupted", "", phase, how, signum)
 
 
 @dataclass(frozen=True)
@@ -262,6 +274,9 @@ class Master:
             stop = self._check_stop(watched)
             if stop is not None:
                 return k, stop
+            signum = signals.consume()       # a signal is delivered here, between steps
+            if signum is not None:           # t_k is sampled, its steps not done
+                return k, interrupted(t, "step", signum)
             stepping = [n for n in cfg.order if k % cfg.multiple(n) == 0]
             if cfg.scheme == "jacobi":
                 snapshot = {n: self._read_inputs(n) for n in stepping}
@@ -302,7 +317,13 @@ class Master:
         loop_start = t_wall0
         done, stop, phase = 0, None, "initialisation"
         try:
+            signum = signals.consume()
+            if signum is not None:           # came while the FMUs were instantiated
+                raise signals.Interrupted(signum)
             self._initialise()
+            signum = signals.consume()
+            if signum is not None:           # came during initialisation: no first sample
+                raise signals.Interrupted(signum)
             for obs in self.observers:
                 obs.on_start(self)
             phase = "step"
@@ -314,8 +335,8 @@ class Master:
             stop = StopInfo(self._now, exc.instance, status_name(exc.status), exc.function,
                             phase, str(exc))
             done = self._k
-        except KeyboardInterrupt:
-            stop = StopInfo(self._now, None, "interrupted", "", phase, "interrupted by the user")
+        except KeyboardInterrupt as exc:
+            stop = interrupted(self._now, phase, getattr(exc, "signum", None))
             done = self._k
         finally:
             self._terminate()

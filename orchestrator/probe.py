@@ -26,6 +26,7 @@ from pathlib import Path
 import fmpy
 
 from .errors import FmuLoadError
+from . import signals
 from .fmu import open_slaves
 from .master import Master, StopInfo
 from .plan import RunPlan
@@ -158,7 +159,8 @@ def probe(plan: RunPlan) -> ProbeReport:
     Returns
     -------
     ProbeReport
-        Never raises for an FMU failure; Ctrl-C propagates as KeyboardInterrupt.
+        Never raises for an FMU failure; SIGINT/SIGTERM propagate as
+        :class:`orchestrator.signals.Interrupted` (after the FMUs were freed).
     """
     folder = Path(tempfile.mkdtemp(prefix=f"orchestrator-check-{plan.name}-"))
     stop: StopInfo | None = None
@@ -168,7 +170,7 @@ def probe(plan: RunPlan) -> ProbeReport:
     try:
         with _fmu_logs(folder, plan, errors):
             try:
-                with open_slaves(plan.fmus) as slaves:
+                with signals.deferred(), open_slaves(plan.fmus) as slaves:
                     outcome = Master(slaves, plan.master).run(max_steps=1)
                     stop, steps = outcome.stop, outcome.steps_done
             except FmuLoadError as exc:
@@ -179,5 +181,5 @@ def probe(plan: RunPlan) -> ProbeReport:
             shutil.rmtree(folder, ignore_errors=True)
     if stop is not None and stop.status == "interrupted":
         shutil.rmtree(folder, ignore_errors=True)
-        raise KeyboardInterrupt
+        raise signals.Interrupted(stop.signum or signals.signal.SIGINT)
     return ProbeReport(stop, load_error, folder if failed else None, steps, errors)

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from . import __version__, signals
 from .checks import build_plan
 from .errors import OutputError, OutputExistsError
 from .fmu import open_slaves
@@ -190,7 +190,8 @@ def build_summary(plan: RunPlan, outcome: RunOutcome, metrics: dict[str, Any],
         "final_time_s": outcome.final_time,
         "stopped": None if stop is None else {
             "time_s": stop.time, "instance": stop.instance, "status": stop.status,
-            "function": stop.function, "phase": stop.phase, "message": stop.message},
+            "function": stop.function, "phase": stop.phase, "message": stop.message,
+            "signal": None if stop.signum is None else signals.name(stop.signum)},
         "run": {"start_time_s": cfg.start_time, "stop_time_s": cfg.stop_time,
                 "step_size_s": cfg.step_size, "steps_planned": cfg.n_steps,
                 "steps_done": outcome.steps_done, "scheme": cfg.scheme, "order": list(cfg.order),
@@ -352,8 +353,10 @@ def run(options: RunOptions) -> RunReport:
     with _log_files(out, plan):
         log.info("scenario %s (%s): %d steps of %g s from t = %g s, %s", plan.name, plan.source,
                  cfg.n_steps, cfg.step_size, cfg.start_time, cfg.scheme)
-        with open_slaves(plan.fmus) as slaves:
-            outcome = Master(slaves, cfg, observers).run()
-        summary = _write_outputs(out, plan, outcome, csv_rec, metric_rec, pacer, options.plots)
-        log.info("results written to %s", out)
+        with signals.deferred():   # SIGINT/SIGTERM stop the loop between steps, never in a call
+            with open_slaves(plan.fmus) as slaves:
+                outcome = Master(slaves, cfg, observers).run()
+            summary = _write_outputs(out, plan, outcome, csv_rec, metric_rec, pacer,
+                                     options.plots)
+            log.info("results written to %s", out)
     return RunReport(out, summary, outcome)

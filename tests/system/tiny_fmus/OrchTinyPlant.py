@@ -2,8 +2,11 @@
 
 z' = k * delta_f (explicit Euler over each communication step), contact = 1 while z > z_contact.
 ``discard_at`` / ``fail_at`` (>= 0) make doStep discard (return False) or raise (fmi2Fatal) once
-the communication point reaches that time.
+the communication point reaches that time. ``busy_s`` (> 0) makes each doStep spin in Python
+code for that long, so that a signal arrives inside an FMI call (the signal tests).
 """
+
+import time
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
@@ -24,6 +27,7 @@ class OrchTinyPlant(Fmi2Slave):
         self.discard_at = -1.0
         self.fail_at = -1.0
         self.label = "none"
+        self.busy_s = 0.0
         par = Fmi2Causality.parameter
         fixed, tunable = Fmi2Variability.fixed, Fmi2Variability.tunable
         self.register_variable(Real("delta_f", causality=Fmi2Causality.input))
@@ -36,6 +40,7 @@ class OrchTinyPlant(Fmi2Slave):
         self.register_variable(Real("discard_at", causality=par, variability=fixed))
         self.register_variable(Real("fail_at", causality=par, variability=fixed))
         self.register_variable(String("label", causality=par, variability=fixed))
+        self.register_variable(Real("busy_s", causality=par, variability=fixed))
 
     def exit_initialization_mode(self):
         self.z = self.z0
@@ -47,6 +52,9 @@ class OrchTinyPlant(Fmi2Slave):
             return False
         if 0.0 <= self.fail_at <= current_time + 1e-12:
             raise RuntimeError(f"tiny plant failure at t={current_time}")
+        until = time.perf_counter() + self.busy_s
+        while time.perf_counter() < until:   # Python bytecode: a handler would run in here
+            pass
         self.z += step_size * self.k * self.delta_f
         self.contact = 1 if self.z > self.z_contact else 0
         return True
