@@ -33,6 +33,7 @@ EXIT_STATUS = {signal.SIGINT: 130, signal.SIGTERM: 143}
 _pending: list[int] = []
 _deferring = [False]
 _consumed = [False]
+_last: list[int] = []
 
 
 class Interrupted(KeyboardInterrupt):
@@ -71,7 +72,13 @@ def consume() -> int | None:
     return signum
 
 
+def last() -> int | None:
+    """The last SIGINT/SIGTERM this process's handler received (for the exit status)."""
+    return _last[-1] if _last else None
+
+
 def _handler(signum: int, _frame: FrameType | None) -> None:
+    _last[:] = [signum]
     if _deferring[0] and not _pending:
         _pending.append(signum)
         return

@@ -2,8 +2,9 @@
 
 Exit status: 0 the campaign ran (every planned run, or ``--limit`` new ones, has a row; failed
 runs are results, not errors); 2 bad input (campaign, base scenario, FMUs, output folder,
-options), nothing run; 130 interrupted (the finished rows are kept: ``--resume`` continues);
-1 internal error. No traceback unless ``--log-level debug``.
+options), nothing run; 130 interrupted by SIGINT (Ctrl-C), 143 by SIGTERM (the finished rows
+are kept, the runs in progress are stopped and their folders removed: ``--resume``
+continues); 1 internal error. No traceback unless ``--log-level debug``.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..cli import EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, _console, _fmt
+from .. import signals
+from ..cli import EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, _console, _fmt
 from ..errors import OrchestratorError
 from ..resolve import FMU_DIR_ENV
 from .plan import prepare_campaign
@@ -91,6 +93,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                        logging.Formatter("%(levelname)s: campaign: %(message)s"))
     logger = logging.getLogger("orchestrator.campaign")
     try:
+        with signals.handled():
+            return _sweep(args)
+    finally:
+        logger.removeHandler(handler)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    """The campaign (``main`` without the console handler and the signal handlers)."""
+    logger = logging.getLogger("orchestrator.campaign")
+    try:
         problem = _check_args(args)
         if problem:
             print(f"error: {problem}", file=sys.stderr)
@@ -111,19 +123,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("error: interrupted; continue with --resume", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return signals.exit_status(signals.last())
     except Exception as exc:  # noqa: BLE001 - last resort: one line, traceback only on debug
         logger.debug("internal error", exc_info=True)
         print(f"internal error: {type(exc).__name__}: {exc} (rerun with --log-level debug for "
               "the traceback)", file=sys.stderr)
         return EXIT_INTERNAL
-    finally:
-        logger.removeHandler(handler)
     if result.interrupted:
         print(f"error: interrupted: {result.report['runs']['done']} of "
               f"{result.report['runs']['planned']} runs done, kept in {result.out}; continue "
               "with --resume", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return signals.exit_status(signals.last())
     if not args.quiet:
         print(closing_line(result))
     return EXIT_OK

@@ -40,6 +40,8 @@ from ..resolve import FMU_DIR_ENV
 SINGLE_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 _REPO = Path(__file__).resolve().parents[2]
 _POLL_S = 0.05
+#: Seconds a run's process has to end after SIGTERM (timeout, cancel) before SIGKILL.
+_GRACE_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -281,9 +283,9 @@ def from_outcome(outcome: dict[str, Any], summary: dict[str, Any] | None,
     return "failed", "crash", f"the run's process reported '{kind}': {message}"
 
 
-def _command(scenario: Path, out: Path, plots: bool, temporary: bool) -> list[str]:
+def _command(scenario: Path, out: Path, plots: bool, temps: list[Path]) -> list[str]:
     cmd = [sys.executable, "-m", "orchestrator.campaign.child", str(os.getpid()),
-           *(["--temp", str(out)] if temporary else []), str(scenario), "--out", str(out),
+           *[a for t in temps for a in ("--temp", str(t))], str(scenario), "--out", str(out),
            "--force", "--quiet", "--outcome", str(out / OUTCOME_JSON)]
     return cmd if plots else cmd + ["--no-plots"]
 
@@ -303,9 +305,21 @@ def _environment() -> dict[str, str]:
     return env
 
 
+def _stop(proc: subprocess.Popen[str]) -> str:
+    """SIGTERM (the run stops between two steps, frees its FMUs, writes what it has), then
+    SIGKILL after :data:`_GRACE_S` when it does not end (an FMU hangs in a call)."""
+    proc.terminate()
+    try:
+        _, err = proc.communicate(timeout=_GRACE_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate()
+    return err or ""
+
+
 def _wait(proc: subprocess.Popen[str], timeout_s: float | None,
           cancel: threading.Event | None) -> tuple[int | None, str, str | None]:
-    """Wait for the process; kill it on timeout or cancel. Returns (code, stderr, why)."""
+    """Wait for the process; stop it on timeout or cancel. Returns (code, stderr, why)."""
     start = time.monotonic()
     why = None
     while True:
@@ -319,9 +333,8 @@ def _wait(proc: subprocess.Popen[str], timeout_s: float | None,
         elif timeout_s is not None and time.monotonic() - start > timeout_s:
             why = "timeout"
         if why:
-            proc.kill()
-            _, err = proc.communicate()
-            return proc.returncode, err or "", why
+            err = _stop(proc)
+            return proc.returncode, err, why
 
 
 def execute(task: RunTask, cancel: threading.Event | None = None) -> RunResult:
@@ -329,15 +342,20 @@ def execute(task: RunTask, cancel: threading.Event | None = None) -> RunResult:
     start = time.monotonic()
     run_dir = Path(task.keep_dir) if task.keep_dir else Path(
         tempfile.mkdtemp(prefix=f"scv-{task.run_id}-"))
+    # the run's own TMPDIR (its unpacked FMUs): removed here however the process ended, and by
+    # the process's watchdog when this one is gone
+    child_tmp = Path(tempfile.mkdtemp(prefix=f"scv-tmp-{task.run_id}-"))
+    temps = [child_tmp] + ([] if task.keep_dir else [run_dir])
     try:
         if task.keep_dir and run_dir.exists():
             shutil.rmtree(run_dir)         # left over from an interrupted attempt
         run_dir.mkdir(parents=True, exist_ok=True)
         scenario = run_dir / "scenario.yaml"
         scenario.write_text(yaml.safe_dump(task.scenario, sort_keys=False), encoding="utf-8")
-        with subprocess.Popen(_command(scenario, run_dir, task.plots, not task.keep_dir),
+        with subprocess.Popen(_command(scenario, run_dir, task.plots, temps),
                               cwd=run_dir,
-                              env=_environment(), stdin=subprocess.DEVNULL,
+                              env={**_environment(), "TMPDIR": str(child_tmp)},
+                              stdin=subprocess.DEVNULL,
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                               text=True) as proc:
             code, stderr, why = _wait(proc, task.timeout_s, cancel)
@@ -346,6 +364,7 @@ def execute(task: RunTask, cancel: threading.Event | None = None) -> RunResult:
         return RunResult(task.run_id, "failed", "internal", f"{type(exc).__name__}: {exc}",
                          {m: None for m in task.metrics}, wall_time_s=time.monotonic() - start)
     finally:
+        shutil.rmtree(child_tmp, ignore_errors=True)
         if not task.keep_dir:
             shutil.rmtree(run_dir, ignore_errors=True)
 

@@ -73,8 +73,8 @@ def tiny(tmp_path_factory):
     return root
 
 
-def sweep(*args, cwd):
-    env = {k: v for k, v in os.environ.items() if k != "SCV_FMU_DIR"}
+def sweep(*args, cwd, env=None):
+    env = {**{k: v for k, v in os.environ.items() if k != "SCV_FMU_DIR"}, **(env or {})}
     return subprocess.run([sys.executable, str(REPO / "orchestrate.py"), "sweep", *map(str, args)],
                           cwd=cwd, capture_output=True, text=True, env=env, timeout=300)
 
@@ -217,15 +217,28 @@ def test_keep_runs_keeps_each_run_folder(tiny):
     assert not (tiny / "keep" / "envelope_z.png").exists()
 
 
-def test_a_run_over_its_time_limit_is_killed_and_recorded(tiny):
+@pytest.mark.parametrize("busy_s, least_s", [(0.0, 1.0), (1000.0, 1.0 + 5.0)])
+def test_a_run_over_its_time_limit_is_killed_and_recorded(tiny, tmp_path, busy_s, least_s):
+    """On its time limit a run gets SIGTERM (it stops between steps and frees its FMUs) and,
+    when it hangs inside an FMI call (busy_s: a doStep of 1000 s), SIGKILL 5 s later; either
+    way the campaign removes the run's temporary folders (issue 16)."""
     camp = write(tiny, CAMPAIGN.replace("stop_time: 1.0", "stop_time: 2000.0")
                  .replace("values: [0.5, 1.0]", "values: [1.0]").replace("[-1.0, 0.25]", "[-1.0]")
+                 .replace("overrides: {run: {stop_time: 2000.0}}",
+                          "overrides: {run: {stop_time: 2000.0}, system: {instances: {plant: "
+                          f"{{parameters: {{busy_s: {busy_s}}}}}}}}}}}")
                  + "executor: {timeout_s: 1.0}\n", "slow.yaml")
-    proc = sweep(camp, "--out", tiny / "slow", "--quiet", cwd=tiny)
+    out = tmp_path / "slow"
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    start = time.monotonic()
+    proc = sweep(camp, "--out", out, "--quiet", cwd=tiny, env={"TMPDIR": str(temp)})
     assert proc.returncode == 0, proc.stderr
-    (row,) = rows(tiny / "slow")
+    assert least_s <= time.monotonic() - start
+    (row,) = rows(out)
     assert row["status"] == "failed" and row["failure_kind"] == "timeout"
     assert row["failure"] == "killed after the time limit of 1 s"
+    assert list(temp.iterdir()) == []
 
 
 def test_runs_whose_fmus_cannot_load_are_failures_not_errors(tiny, tmp_path):
@@ -408,3 +421,34 @@ def test_kill_9_leaves_no_run_behind_and_resume_completes(tiny, local_run, tmp_p
     assert proc.returncode == 0, proc.stderr
     assert (out / "results.csv").read_text() == (local_run[1] / "results.csv").read_text()
     assert traces(out) == traces(local_run[1])
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize("trial", [1, 2, 3])
+def test_a_signal_to_the_campaign_stops_its_runs_and_leaves_nothing(tiny, tmp_path, signum,
+                                                                    code, trial):
+    """SIGINT/SIGTERM of ``orchestrate sweep`` while runs are in progress: exit 130/143, the
+    run processes stop (SIGTERM, a clean stop between steps), no temporary folder is left."""
+    camp = write(tmp_path, CAMPAIGN.replace("base: base.yaml", f"base: {tiny / 'base.yaml'}")
+                 .replace("overrides: {run: {stop_time: 1.0}}",
+                          "overrides: {run: {stop_time: 1000.0}, system: {instances: {plant: "
+                          "{parameters: {busy_s: 0.002}}}}}"))
+    out, temp = tmp_path / "out", tmp_path / "tmp"
+    temp.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "SCV_FMU_DIR"}
+    env["TMPDIR"] = str(temp)
+    proc = subprocess.Popen([sys.executable, str(REPO / "orchestrate.py"), "sweep", str(camp),
+                             "--out", str(out), "--workers", "2", "--quiet"], cwd=tiny, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    pattern = f"orchestrator.campaign.child {proc.pid} "
+    deadline = time.monotonic() + 60
+    while not any(temp.glob("scv-tmp-*/orchestrator-*")):
+        assert time.monotonic() < deadline and proc.poll() is None, "no run started"
+        time.sleep(0.05)                      # a run has unpacked its FMUs
+    time.sleep(0.5)
+    os.kill(proc.pid, signum)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == code, stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    assert subprocess.run(["pgrep", "-f", pattern], capture_output=True).returncode != 0
+    assert list(temp.iterdir()) == []
