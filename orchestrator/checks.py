@@ -8,8 +8,8 @@ collected and raised together):
 - connections: the source is an output, the target an input, the types are equal, each input is
   driven once;
 - values: ``parameters`` are causality parameter, ``inputs`` causality input, neither constant;
-  the YAML value fits the FMI type (Real: number, Integer/Enumeration: integer, Boolean: bool,
-  String: text); an unconnected input needs a value from ``inputs`` *or* a start value in the
+  the YAML value fits the FMI type (Real: number, Integer/Enumeration: a 32-bit integer,
+  Boolean: bool, String: text) and the variable's declared min/max; an unconnected input needs a value from ``inputs`` *or* a start value in the
   modelDescription (FMI 2.0 requires one for every input, so the second normally holds);
 - events set unconnected inputs or parameters with variability tunable;
 - time: stop > start, (stop - start) / h and every instance step / h are integers (checked on
@@ -91,12 +91,28 @@ class _Checker:
             return None
         return var, VarRef(instance, name, int(var.valueReference), vtype)  # type: ignore[arg-type]
 
-    def value(self, path: str, ref: VarRef, value: Any) -> Value | None:
+    def value(self, path: str, ref: VarRef, value: Any,
+              var: ModelVariable | None = None) -> Value | None:
+        """The YAML value converted to the variable's type and within its declared min/max
+        (``var``); reported and None when it is not."""
         try:
-            return convert_value(ref.type, value)
+            converted = convert_value(ref.type, value)
         except ValueError as exc:
             self.fail(path, f"{ref.key} {exc}")
             return None
+        if var is None or ref.type not in ("Real", "Integer"):
+            return converted
+        for bound, outside in (("min", lambda b: converted < b), ("max", lambda b: converted > b)):
+            text = getattr(var, bound, None)
+            try:
+                limit = None if text is None else float(text)
+            except (TypeError, ValueError):
+                limit = None
+            if limit is not None and outside(limit):
+                self.fail(path, f"{ref.key} = {converted!r} is outside its declared range: "
+                                f"{bound} = {text} in the modelDescription")
+                return None
+        return converted
 
 
 def _check_instances(c: _Checker, connected: dict[str, int]) -> tuple[list[Assignment],
@@ -131,7 +147,7 @@ def _check_instances(c: _Checker, connected: dict[str, int]) -> tuple[list[Assig
                     c.fail(path, f"{ref.key} is driven by system.connections"
                                  f"[{connected[ref.key]}]; remove its value here")
                     continue
-                value = c.value(path, ref, raw)
+                value = c.value(path, ref, raw, var)
                 if value is not None:
                     (pre_init if var.initial == "approx" else init).append(Assignment(ref, value))
         for var in table.values():
@@ -331,7 +347,7 @@ def _check_events(c: _Checker, step: float, n_steps: int,
                 c.fail(vpath, f"{key} has causality {var.causality}; events set inputs or tunable "
                               "parameters")
                 continue
-            value = c.value(vpath, ref, raw)
+            value = c.value(vpath, ref, raw, var)
             if value is not None:
                 assignments.append(Assignment(ref, value))
         events.append(TimedEvent(max(k, 0), ev.time, tuple(assignments)))

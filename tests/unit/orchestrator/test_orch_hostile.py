@@ -230,3 +230,42 @@ def test_output_guard(tmp_path, monkeypatch):
     guard_output(tmp_path.parent, allow_any=True)   # the flag insists
     guard_output(Path("results/x"))                 # an ordinary folder is fine
     guard_output(Path("."))
+
+
+# ---- declared ranges ----------------------------------------------------------------------------
+def with_ranges() -> dict:
+    """plant.delta_f in [-pi/2, pi/2] (as our plant declares it), controller.Ts >= 0, an
+    Integer input in [0, 10]."""
+    mds = with_integer_input()
+    for md, name, lo, hi in ((mds["plant"], "delta_f", "-1.5707963267948966",
+                              "1.5707963267948966"), (mds["controller"], "Ts", "0", None),
+                             (mds["controller"], "mode_in", "0", "10")):
+        v = next(v for v in md.modelVariables if v.name == name)
+        v.min, v.max = lo, hi
+    return mds
+
+
+def test_values_outside_the_declared_min_max_are_refused_with_their_path():
+    d = data(controller={"parameters": {"Ts": -0.008}, "inputs": {"mode_in": 11}})
+    d["system"]["connections"] = [c for c in LOOP if c["to"] != "plant.delta_f"]
+    d["system"]["instances"]["plant"]["inputs"] = {"delta_f": 10.0}
+    d["run"]["events"] = [{"time": 0.5, "set": {"plant.delta_f": -1.6}}]
+    problems = refused(d, with_ranges())
+    assert sorted(problems) == sorted([
+        "system.instances.controller.parameters.Ts: controller.Ts = -0.008 is outside its "
+        "declared range: min = 0 in the modelDescription",
+        "system.instances.controller.inputs.mode_in: controller.mode_in = 11 is outside its "
+        "declared range: max = 10 in the modelDescription",
+        "system.instances.plant.inputs.delta_f: plant.delta_f = 10.0 is outside its declared "
+        "range: max = 1.5707963267948966 in the modelDescription",
+        "run.events[0].set.plant.delta_f: plant.delta_f = -1.6 is outside its declared range: "
+        "min = -1.5707963267948966 in the modelDescription"])
+
+
+def test_values_on_the_declared_bounds_are_accepted():
+    d = data(controller={"parameters": {"Ts": 0.0}, "inputs": {"mode_in": 10}})
+    d["system"]["connections"] = [c for c in LOOP if c["to"] != "plant.delta_f"]
+    d["system"]["instances"]["plant"]["inputs"] = {"delta_f": 1.5707963267948966}
+    init = {a.ref.key: a.value for a in plan(d, with_ranges()).master.init}
+    assert init["controller.Ts"] == 0.0 and init["controller.mode_in"] == 10
+    assert init["plant.delta_f"] == 1.5707963267948966
