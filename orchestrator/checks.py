@@ -9,8 +9,8 @@ collected and raised together):
   driven once;
 - values: ``parameters`` are causality parameter, ``inputs`` causality input, neither constant;
   the YAML value fits the FMI type (Real: number, Integer/Enumeration: a 32-bit integer,
-  Boolean: bool, String: text) and the variable's declared min/max; an unconnected input needs a value from ``inputs`` *or* a start value in the
-  modelDescription (FMI 2.0 requires one for every input, so the second normally holds);
+  Boolean: bool, String: text) and the variable's declared min/max; an unconnected input
+  needs a value from ``inputs`` *or* a start value in the modelDescription (FMI 2.0 requires one for every input, so the second normally holds);
 - events set unconnected inputs or parameters with variability tunable;
 - time: stop > start, (stop - start) / h and every instance step / h are integers (checked on
   step counts with a tolerance of 1e-6 step), events lie in [start, stop).

@@ -8,8 +8,8 @@ file, output folder, options: one readable message per problem, nothing simulate
 ``--check`` also what the probe of the FMUs found them refuse at t0); 3 an FMU stopped the run
 (Discard, Error or Fatal; partial results written) or could not be instantiated; 130
 interrupted by SIGINT (Ctrl-C), 143 by SIGTERM (both: partial results and summary.json
-written when the run had started, FMUs freed, temporary folders removed); 1 internal error. No traceback is shown unless
-``--log-level debug``. ``--outcome FILE`` writes the same outcome as JSON
+written when the run had started, FMUs freed, temporary folders removed); 1 internal error.
+No traceback is shown unless ``--log-level debug``. ``--outcome FILE`` writes the same outcome as JSON
 (:mod:`orchestrator.outcome`).
 """
 
