@@ -9,6 +9,7 @@ FMUs. See ``docs/campaigns.md`` for the format with an example.
 
 from __future__ import annotations
 
+import math
 import re
 from functools import partial
 from pathlib import Path
@@ -18,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
     model_validator
 
 from ..errors import Problem
-from ..schema import (ScalarValue, _keys_at, _scalar, file_stem, problem_from_error,
+from ..schema import (ScalarValue, VariableValue, _keys_at, file_stem, problem_from_error,
                       read_yaml, suggest)
 from .errors import CampaignError
 
@@ -81,7 +82,7 @@ class Factor(_Section):
     target: str | list[str]
     """``instance.variable`` or ``events[i].instance.variable``; a list sets every target to
     the same value (e.g. ``[plant.V, controller.V]``)."""
-    values: list[Any] | None = None
+    values: list[VariableValue] | None = None
     """Grid: these values."""
     linspace: Linspace | None = None
     """Grid: evenly spaced values."""
@@ -89,7 +90,7 @@ class Factor(_Section):
     """Random: uniform draws."""
     normal: Normal | None = None
     """Random: normal draws."""
-    choice: list[Any] | None = None
+    choice: list[VariableValue] | None = None
     """Random: draws among these values (equally likely)."""
 
     @field_validator("values", "choice")
@@ -99,7 +100,7 @@ class Factor(_Section):
             return None
         if not values:
             raise ValueError("give at least one value")
-        return [_scalar(v) for v in values]
+        return values                       # each checked by VariableValue (path: [i])
 
     @field_validator("target")
     @classmethod
@@ -199,6 +200,15 @@ class Campaign(_Section):
         return [n for n, f in self.vary.items() if f.is_random]
 
 
+#: Most runs of one campaign (the design is expanded in memory before anything runs).
+MAX_RUNS = 100_000
+
+
+def _count(n: int) -> str:
+    return str(n) if n < 10**15 else f"about 10^{len(str(n)) - 1}" if n.bit_length() < 10000 \
+        else "too many"
+
+
 def semantic_problems(c: Campaign) -> list[Problem]:
     """Rules across keys that the field types cannot express."""
     problems: list[Problem] = []
@@ -216,6 +226,15 @@ def semantic_problems(c: Campaign) -> list[Problem]:
         if name in FIXED_COLUMNS or name in c.metrics:
             problems.append(Problem(f"vary.{name}", f"factor name '{name}' is also a column of "
                                                     "the results (fixed column or metric)"))
+    runs = math.prod(len(f.values) if f.values is not None else f.linspace.num
+                     for f in c.vary.values() if not f.is_random and (f.values is not None or
+                                                                      f.linspace is not None))
+    runs *= (c.samples or 1) if random else 1
+    if runs > MAX_RUNS:
+        problems.append(Problem("samples" if random and c.samples and c.samples > MAX_RUNS
+                                else "vary",
+                                f"the campaign has {_count(runs)} runs, more than the limit of "
+                                f"{MAX_RUNS}; split it or use fewer values"))
     if len(set(c.metrics)) != len(c.metrics):
         problems.append(Problem("metrics", "a metric is listed twice"))
     for i, name in enumerate(c.report.failure_map or []):

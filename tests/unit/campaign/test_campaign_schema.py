@@ -101,3 +101,25 @@ def test_file_level_errors(tmp_path):
         load_campaign(tmp_path / "missing.yaml")
     path.write_text("base: b.yaml\nvary: {k: {target: p.k, values: [1]}}\n")
     assert load_campaign(path).name == "c"
+
+
+def test_a_bad_value_of_a_list_is_named_by_its_index():
+    data = {"base": "base.yaml", "vary": {"k": {"target": "plant.k",
+                                                "values": [1.0, float("nan"), 2.0]}}}
+    assert problems(data) == ["vary.k.values[1]: value must be finite, got nan"]
+
+
+@pytest.mark.parametrize("change, path", [
+    ({"samples": 10**400}, "samples"), ({"samples": 100_001}, "samples"),
+    ({"vary": {"k": {"target": "plant.k", "linspace": {"start": 0, "stop": 1, "num": 10**12}}},
+      "samples": None, "seed": None}, "vary"),
+])
+def test_a_design_beyond_the_run_limit_is_refused_before_expanding(change, path):
+    data = {k: v for k, v in {**GOOD, **change}.items() if v is not None}
+    found = problems(data)
+    assert any(p.startswith(f"{path}: the campaign has ") and "more than the limit of 100000"
+               in p for p in found), found
+
+
+def test_a_design_at_the_run_limit_is_accepted():
+    assert parse_campaign({**GOOD, "samples": 100_000}, "c.yaml").samples == 100_000
