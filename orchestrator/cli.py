@@ -29,7 +29,8 @@ from .outcome import FmuErrorCollector, write_outcome
 from .resolve import FMU_DIR_ENV
 from .probe import missing_binaries, probe
 from .reports import load_report
-from .runner import SUMMARY_JSON, RunOptions, RunReport, prepare, run
+from .runner import (SUMMARY_JSON, RunOptions, RunReport, guard_output, output_folder, prepare,
+                     run)
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_SIMULATION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 EXIT_TERMINATED = 143
@@ -137,6 +138,7 @@ def _check(args: argparse.Namespace, log: logging.Logger,
     Returns the exit status, the outcome kind and the message of a refusal; the FMUs' error
     messages of the probe are added to ``fmu_errors`` (for the outcome file)."""
     plan = prepare(args.scenario, args.fmu_dir)
+    guard_output(output_folder(plan, args.out), args.allow_any_out)   # as the run would
     for warning in plan.warnings:
         log.warning("%s", warning)
     head = (f"{plan.name}: OK ({len(plan.fmus)} instances, {len(plan.master.links)} connections, "

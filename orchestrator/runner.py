@@ -100,6 +100,11 @@ def folder_name(name: str) -> str:
     return "_" * (len(safe) - len(stripped)) + stripped or "scenario"
 
 
+def output_folder(plan: RunPlan, out: Path | None) -> Path:
+    """``--out``, else ``run.output`` of the scenario, else ``results/<name as a folder>``."""
+    return out or Path(plan.output or Path("results") / folder_name(plan.name))
+
+
 def guard_output(out: Path, allow_any: bool = False) -> None:
     """Refuse an output folder a run must not write into: ``/``, the home folder, a parent of
     the current folder (unless ``allow_any``), a dangling symbolic link, a path below a file.
@@ -331,7 +336,7 @@ def run(options: RunOptions) -> RunReport:
     plan = prepare(options.scenario, options.fmu_dir)
     for warning in plan.warnings:
         log.warning("%s", warning)
-    out = options.out or Path(plan.output or Path("results") / folder_name(plan.name))
+    out = output_folder(plan, options.out)
     guard_output(out, options.allow_any_out)
     claim_output(out, plan, options.force)
     try:

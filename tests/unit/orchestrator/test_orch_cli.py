@@ -138,16 +138,17 @@ def test_hostile_scenarios_exit_2_with_the_path_in_check_and_run(scenario, tmp_p
     assert not out.exists()
 
 
+@pytest.mark.parametrize("check", [[], ["--check"]])
 @pytest.mark.parametrize("out", ["/", "..", "dangling", "file/below"])
 def test_dangerous_or_unusable_out_is_refused_before_writing(scenario, tmp_path, monkeypatch,
-                                                             capsys, out):
+                                                             capsys, out, check):
     work = tmp_path / "work"
     work.mkdir()
     monkeypatch.chdir(work)
     (work / "dangling").symlink_to(work / "nowhere")
     (work / "file").write_text("x")
     before = sorted(p.name for p in tmp_path.iterdir())
-    assert main([str(scenario), "--out", out, "--force", "--no-plots"]) == EXIT_INPUT
+    assert main([str(scenario), "--out", out, "--force", "--no-plots", *check]) == EXIT_INPUT
     assert "error: output" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == before
     assert sorted(p.name for p in work.iterdir()) == ["dangling", "file"]
