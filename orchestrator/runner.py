@@ -11,6 +11,7 @@ import contextlib
 import json
 import logging
 import math
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from . import __version__, signals
 from .checks import build_plan
-from .errors import OutputExistsError
+from .errors import OutputError, OutputExistsError
 from .fmu import open_slaves
 from .master import Master, Observer, RunOutcome
 from .logfiles import file_handler, log_handlers
@@ -58,6 +59,8 @@ class RunOptions:
     """FMU override folder (else ``$SCV_FMU_DIR``)."""
     plots: bool = True
     """Write the PNG plots."""
+    allow_any_out: bool = False
+    """Write also into ``/``, the home folder or a parent of the current folder."""
 
 
 @dataclass(frozen=True)
@@ -89,6 +92,49 @@ def output_files(plan: RunPlan) -> list[str]:
             *(f"{f.instance}.log" for f in plan.fmus)]
 
 
+def folder_name(name: str) -> str:
+    """A scenario name as the name of one folder under ``results/``: characters other than
+    letters, digits, ``_ . -`` and leading dots become ``_`` (``..`` must not name the
+    current folder)."""
+    safe = "".join(c if c.isalnum() or c in "_.-" else "_" for c in name)
+    stripped = safe.lstrip(".")
+    return "_" * (len(safe) - len(stripped)) + stripped or "scenario"
+
+
+def output_folder(plan: RunPlan, out: Path | None) -> Path:
+    """``--out``, else ``run.output`` of the scenario, else ``results/<name as a folder>``."""
+    return out or Path(plan.output or Path("results") / folder_name(plan.name))
+
+
+def guard_output(out: Path, allow_any: bool = False) -> None:
+    """Refuse an output folder a run must not write into: ``/``, the home folder, a parent of
+    the current folder (unless ``allow_any``), a dangling symbolic link, a path below a file.
+
+    Raises
+    ------
+    OutputError
+    """
+    try:
+        if out.is_symlink() and not out.exists():
+            raise OutputError(f"output {out} is a symbolic link to nothing; choose another --out")
+        resolved = out.resolve()
+        ancestor = next((p for p in (resolved, *resolved.parents) if p.exists()), None)
+        if ancestor is not None and not ancestor.is_dir():
+            raise OutputError(f"output {out}: {ancestor} is a file, not a folder; choose "
+                              "another --out")
+        if allow_any:
+            return
+        cwd = Path.cwd().resolve()
+        home = Path.home().resolve() if os.environ.get("HOME") else None
+        if resolved == Path(resolved.anchor) or resolved == home or resolved in cwd.parents:
+            what = ("the root folder" if resolved == Path(resolved.anchor) else
+                    "your home folder" if resolved == home else "a parent of the current folder")
+            raise OutputError(f"output {out} is {what}; a run writes result files there. "
+                              "Choose a folder of its own, or pass --allow-any-out to insist")
+    except (OSError, RuntimeError, ValueError) as exc:  # a symlink loop, a NUL byte, ...
+        raise OutputError(f"output {out} cannot be used: {exc}") from None
+
+
 def claim_output(out: Path, plan: RunPlan, force: bool) -> None:
     """Make sure writing to ``out`` loses nothing.
 
@@ -102,13 +148,12 @@ def claim_output(out: Path, plan: RunPlan, force: bool) -> None:
     """
     if out.exists() and not out.is_dir():
         raise OutputExistsError(f"output {out} exists and is not a folder; choose another --out")
-    if not out.is_dir() or not any(out.iterdir()):
-        return
-    if not force:
-        raise OutputExistsError(f"output folder {out} already holds results; pass --force to "
-                                "overwrite them or --out DIR to write elsewhere")
-    for name in output_files(plan):
-        (out / name).unlink(missing_ok=True)
+    if out.is_dir() and any(out.iterdir()):
+        if not force:
+            raise OutputExistsError(f"output folder {out} already holds results; pass --force to "
+                                    "overwrite them or --out DIR to write elsewhere")
+        for name in output_files(plan):
+            (out / name).unlink(missing_ok=True)
 
 
 @contextlib.contextmanager
@@ -139,7 +184,8 @@ def build_summary(plan: RunPlan, outcome: RunOutcome, metrics: dict[str, Any],
         "final_time_s": outcome.final_time,
         "stopped": None if stop is None else {
             "time_s": stop.time, "instance": stop.instance, "status": stop.status,
-            "function": stop.function, "phase": stop.phase, "message": stop.message},
+            "function": stop.function, "phase": stop.phase, "message": stop.message,
+            "signal": None if stop.signum is None else signals.name(stop.signum)},
         "run": {"start_time_s": cfg.start_time, "stop_time_s": cfg.stop_time,
                 "step_size_s": cfg.step_size, "steps_planned": cfg.n_steps,
                 "steps_done": outcome.steps_done, "scheme": cfg.scheme, "order": list(cfg.order),
@@ -279,9 +325,14 @@ def run(options: RunOptions) -> RunReport:
     plan = prepare(options.scenario, options.fmu_dir)
     for warning in plan.warnings:
         log.warning("%s", warning)
-    out = options.out or Path(plan.output or Path("results") / plan.name)
+    out = output_folder(plan, options.out)
+    guard_output(out, options.allow_any_out)
     claim_output(out, plan, options.force)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create the output folder {out}: {exc.strerror or exc}"
+                          ) from None
     cfg = plan.master
     csv_rec = Recorder(plan.record, cfg.n_steps, plan.decimation)
     metric_rec = Recorder(tuple(dict.fromkeys([*plan.metric_signals.values(),
@@ -296,8 +347,10 @@ def run(options: RunOptions) -> RunReport:
     with _log_files(out, plan):
         log.info("scenario %s (%s): %d steps of %g s from t = %g s, %s", plan.name, plan.source,
                  cfg.n_steps, cfg.step_size, cfg.start_time, cfg.scheme)
-        with open_slaves(plan.fmus) as slaves:
-            outcome = Master(slaves, cfg, observers).run()
-        summary = _write_outputs(out, plan, outcome, csv_rec, metric_rec, pacer, options.plots)
-        log.info("results written to %s", out)
+        with signals.deferred():   # SIGINT/SIGTERM stop the loop between steps, never in a call
+            with open_slaves(plan.fmus) as slaves:
+                outcome = Master(slaves, cfg, observers).run()
+            summary = _write_outputs(out, plan, outcome, csv_rec, metric_rec, pacer,
+                                     options.plots)
+            log.info("results written to %s", out)
     return RunReport(out, summary, outcome)
