@@ -383,7 +383,10 @@ def _collect(task: RunTask, run_dir: Path, code: int | None, stderr: str, why: s
         status, kind, reason = "failed", "interrupted", "the campaign was interrupted"
     else:
         outcome = read_outcome(run_dir / OUTCOME_JSON)
-        if outcome is not None and outcome.get("exit_code") == code:
+        # A process killed by a signal after it wrote its outcome (pythonfmu's interpreter can
+        # abort at exit after an fmi2Fatal: SIGABRT) had finished the run: the outcome stands.
+        if outcome is not None and (outcome.get("exit_code") == code
+                                    or (code is not None and code < 0)):
             status, kind, reason = from_outcome(outcome, summary, run_dir)
         else:                              # no outcome file: the process died before the end
             status, kind, reason = classify(code, summary, stderr, run_dir)

@@ -133,3 +133,21 @@ def test_an_fmu_failure_reason_has_the_fmus_own_words_once():
     assert from_outcome(outcome, {"completed": False}) == (
         "failed", "error", stopped["message"] + " (in initialisation); plant logged: [plant] "
         "R = 0.05 m: the vehicle does not fit its cavity")
+
+
+def test_a_process_that_aborts_after_writing_its_outcome_keeps_that_outcome(tmp_path):
+    """pythonfmu can abort the interpreter at exit after an fmi2Fatal (SIGABRT): the run had
+    ended and written its outcome, so the row must not depend on that teardown crash."""
+    from orchestrator.campaign.execute import OUTCOME_JSON, RunTask, _collect
+    from orchestrator.outcome import write_outcome
+    stopped = {**STOPPED, "status": "fatal", "message": "plant: fmi2DoStep returned fatal"}
+    write_outcome(tmp_path / OUTCOME_JSON, 3, "fatal", stopped["message"], stopped=stopped)
+    task = RunTask("run0001", {}, ())
+    clean = _collect(task, tmp_path, 3, "", None, 1.0)
+    aborted = _collect(task, tmp_path, -6, "Fatal Python error: Aborted", None, 1.0)
+    assert (aborted.status, aborted.failure_kind, aborted.failure) == \
+        (clean.status, clean.failure_kind, clean.failure)
+    assert aborted.failure_kind == "fatal"
+    (tmp_path / OUTCOME_JSON).unlink()           # no outcome: the signal is what is known
+    died = _collect(task, tmp_path, -6, "Fatal Python error: Aborted", None, 1.0)
+    assert died.failure_kind == "crash" and "SIGABRT" in died.failure
