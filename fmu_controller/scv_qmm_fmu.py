@@ -46,8 +46,8 @@ def _str(name, start, description, choices):
     return VarSpec(name, "String", "parameter", "fixed", start, None, description, choices=choices)
 
 
-def _in(name, unit, description):
-    return VarSpec(name, "Real", "input", "continuous", 0.0, unit, description)
+def _in(name, unit, description, vmin=None, vmax=None):
+    return VarSpec(name, "Real", "input", "continuous", 0.0, unit, description, vmin, vmax)
 
 
 def _out(name, unit, description, kind="Real"):
@@ -61,7 +61,8 @@ VARIABLES = (
     _in("w", "m/s", "measured vertical velocity"),
     _in("theta", "rad", "measured pitch angle"),
     _in("q", "rad/s", "measured pitch rate"),
-    _in("z_ref", "m", "commanded depth"),
+    _in("z_ref", "m", "commanded depth", -scv_qmm.controller.Z_REF_MAX,
+        scv_qmm.controller.Z_REF_MAX),
     _in("pi1_in", "1/s2", "scheduling parameter pi1 from the plant (used when scheduling = 'input')"),
     _in("pi3_in", "1/s2", "scheduling parameter pi3 from the plant (used when scheduling = 'input')"),
     _out("delta_f", "rad", "commanded fin deflection including trim and feed-forward"),
@@ -120,6 +121,7 @@ VARIABLES = (
     _par("g", _S.g, "m/s2", "design-model gravitational acceleration"),
 )
 
+_REAL_OUTPUTS = tuple(v.name for v in VARIABLES if v.causality == "output" and v.kind == "Real")
 _SETTING_NAMES = ("Ts", "u_max", "polytope", "reference", "scheduling", "fallback", "mode",
                   "command_latency", "initial_gain", "governor_iters", "k_Rc", "Tm",
                   "ff_fraction", "rate",
@@ -187,6 +189,9 @@ class QMMController(Fmi2Slave):
         self.z_ref_applied, self.governed = float(r.z_ref_applied), bool(r.governed)
         self.pi1, self.pi3 = float(r.pi[0]), float(r.pi[1])
         self.aug_level = float(r.aug_level)
+        bad = [n for n in _REAL_OUTPUTS if not math.isfinite(getattr(self, n))]
+        if bad:                      # never a NaN/inf output with fmi2OK
+            return f"t={t:.3f}: outputs {', '.join(bad)} are not finite; the sample is discarded"
         for warn, msg in self._ctl.pop_notices():
             if warn:
                 self.report(f"t={t:.3f}: warning: {msg}", Fmi2Status.warning)

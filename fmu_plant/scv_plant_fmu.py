@@ -82,6 +82,9 @@ VARIABLES = (
 )
 
 
+_REAL_OUTPUTS = tuple(v.name for v in VARIABLES if v.causality == "output" and v.kind == "Real")
+
+
 class SupercavPlant(Fmi2Slave):
     """Pitch-plane supercavitating vehicle with the delayed planing force (memory effect)."""
 
@@ -135,6 +138,10 @@ class SupercavPlant(Fmi2Slave):
         except scv_plant.PlantError as exc:
             return str(exc)
         self._publish()
+        bad = [n for n in _REAL_OUTPUTS if not math.isfinite(getattr(self, n))]
+        if bad:                      # never a NaN/inf output with fmi2OK
+            return (f"t={t + h:.6g}: outputs {', '.join(bad)} are not finite (the state left "
+                    "the model's range); the step is discarded")
         return None
 
     def _publish(self) -> None:

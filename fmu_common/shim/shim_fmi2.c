@@ -6,7 +6,7 @@
  *   state, from which fmi2Reset, fmi2SetFMUstate, fmi2FreeInstance and the getters lead on;
  * - a value reference must exist for the call's type; fmi2Set<T> follows the causality,
  *   variability and initial rules of the state; Real values must be finite and parameters
- *   within min/max; doStep needs h > 0 and currentCommunicationPoint equal to the end of the
+ *   and inputs within their declared min/max; doStep needs h > 0 and currentCommunicationPoint equal to the end of the
  *   previous step (relative tolerance from the table);
  * - an error the Python layer logs during a call turns the call's answer into fmi2Error
  *   (pythonfmu ignores what the Python methods return);
@@ -348,7 +348,7 @@ static int check_refs(shim_instance *s, const char *fn, int type, const fmi2Valu
 
 static const char *bad_value(const shim_var *v, int type, const void *values, size_t i, char *buf,
                              size_t size) {
-    int parameter = v->causality == CAUS_PARAMETER;
+    int parameter = v->causality == CAUS_PARAMETER || v->causality == CAUS_INPUT;  /* ranged */
     double x;
     if (type == SHIM_REAL) x = ((const fmi2Real *)values)[i];
     else if (type == SHIM_INTEGER) x = ((const fmi2Integer *)values)[i];

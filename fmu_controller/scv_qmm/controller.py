@@ -46,6 +46,11 @@ CONTROLLERS = {"augmented": "augmented_controller.AugmentedController",
 """``mode`` values served by a subclass of :class:`QMMController` ("module.Class" in this
 package, imported on first use): ``QMMController(settings)`` returns an instance of it."""
 
+Z_REF_MAX = 1.0e4
+"""Largest commanded depth magnitude [m] (beyond it a sample is BAD_INPUT: the reference plan's
+arithmetic would overflow; the FMU declares it as the input's min/max)."""
+X_MAX = 1.0e6
+"""Largest magnitude of a measured state entry in SI units (BAD_INPUT beyond it)."""
 _STATE_KEYS = ("k", "xh", "rh", "planner", "gov_z", "F", "gamma", "u_last", "counts", "sol")
 _SOL_FIELDS = (("gamma", ()), ("u", (2,)), ("Q", (4, 4)), ("W", None), ("Y", (2, 4)),
                ("X", (2, 2)))
@@ -247,6 +252,9 @@ class QMMController:
             return f"measurement must have 4 entries, got {x.size}"
         if not (np.all(np.isfinite(x)) and math.isfinite(tf) and math.isfinite(zf)):
             return "non-finite measurement, time or reference"
+        if abs(zf) > Z_REF_MAX or float(np.max(np.abs(x))) > X_MAX:
+            return (f"reference beyond +-{Z_REF_MAX:g} m or measurement beyond +-{X_MAX:g} "
+                    "(SI units): outside the vehicle model's range")
         p = None
         if self.settings.scheduling == "input":
             try:

@@ -143,7 +143,13 @@ class VehicleParams:
             )
         else:
             Rc = self.k_Rc * cav.Rc
-            if self.R >= Rc:
+            dRc = self.k_Rc * cav.dRc
+            if not (math.isfinite(Rc) and math.isfinite(dRc)):
+                out.append(
+                    f"k_Rc = {self.k_Rc!r}: the scaled cavity radius {Rc!r} m or its rate "
+                    f"{dRc!r} m/s is not a finite number; use a cavity-radius scale of order 1 "
+                    f"(0.8 / 1.2 are the paper's -20 % / +20 %)")
+            elif self.R >= Rc:
                 out.append(
                     f"R = {self.R!r} m: vehicle radius must be smaller than the cavity radius "
                     f"at the transom, k_Rc*Rc(L) = {Rc:.6g} m (k_Rc = {self.k_Rc!r}, "

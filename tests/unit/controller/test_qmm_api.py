@@ -247,3 +247,14 @@ def test_delay_bound_boundary_both_ways():
     at_limit = ControllerSettings(Ts=tau / MAX_DELAY_SAMPLES)
     assert at_limit.problems() == [] and at_limit.delay == MAX_DELAY_SAMPLES
     assert ControllerSettings(Ts=tau / (MAX_DELAY_SAMPLES + 1)).problems()
+
+
+def test_references_and_measurements_beyond_the_model_are_bad_input():
+    from scv_qmm.controller import X_MAX, Z_REF_MAX
+    c = QMMController(ControllerSettings())
+    r = c.step(0.0, (0.0, 0.0, 0.0, 0.0), 2 * Z_REF_MAX)
+    assert r.status == Status.BAD_INPUT and "beyond" in r.detail
+    assert np.all(np.isfinite(r.u)) and np.isfinite(r.z_ref_applied)
+    r = c.step(TS, (2 * X_MAX, 0.0, 0.0, 0.0), 1.0)
+    assert r.status == Status.BAD_INPUT
+    assert c.step(2 * TS, (0.0, 0.0, 0.0, 0.0), Z_REF_MAX).status != Status.BAD_INPUT

@@ -179,3 +179,10 @@ def test_linear_chunk_equals_numpy_rk4_without_contact(nominal):
     np.testing.assert_allclose(D[1:], [rhs(0, r, fn(0), u, p)[:3] for r in ref], rtol=1e-12,
                                atol=1e-13)
     np.testing.assert_allclose(S[-1], ref[-1, 0] + p.L * ref[-1, 2], rtol=1e-12)
+
+
+def test_a_cavity_scale_whose_cavity_overflows_is_a_named_problem():
+    from scv_plant import VehicleParams
+    probs = VehicleParams(k_Rc=1e308).problems()
+    assert len(probs) == 1 and probs[0].startswith("k_Rc = 1e+308") and "not a finite" in probs[0]
+    assert VehicleParams(k_Rc=1.2).problems() == []
