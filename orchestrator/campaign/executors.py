@@ -99,9 +99,12 @@ class DaskExecutor(Executor):
                 raise ExecutorError(f"cannot connect to the Dask scheduler {scheduler}: "
                                     f"{exc}") from None
         else:
-            self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                         processes=True, dashboard_address=None,
-                                         silence_logs=logging.ERROR, env=repo_on_path())
+            import dask
+            with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+                # a run whose worker dies is one failed "worker" row, not re-run elsewhere
+                self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                             processes=True, dashboard_address=None,
+                                             silence_logs=logging.ERROR, env=repo_on_path())
             self._client = Client(self._cluster)
         self.workers = self._check_workers(scheduler) or workers
         self._futures: list[Any] = []

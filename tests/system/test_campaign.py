@@ -146,6 +146,31 @@ def test_dask_local_cluster_gives_identical_rows(tiny, local_run):
 
 
 @pytest.mark.slow
+def test_a_dask_worker_lost_mid_run_is_one_failed_worker_row(tiny):
+    """The run kills its Dask worker process (SIGKILL) half-way, once (a re-run would succeed):
+    the row says "worker" and the task is not silently run again elsewhere (docs/campaigns.md).
+    """
+    pytest.importorskip("dask.distributed")
+    marker = tiny / "killed-once"
+    marker.unlink(missing_ok=True)
+    camp = CAMPAIGN.replace("name: tinycamp", "name: tinylost").replace(
+        "fail_at: {target: plant.fail_at, values: [-1.0, 0.25]}",
+        "lost: {target: plant.kill_parent_at, values: [-1.0, 0.5]}").replace(
+        "values: [0.5, 1.0]", "values: [1.0]").replace(
+        "overrides: {run: {stop_time: 1.0}}",
+        f"overrides: {{run: {{stop_time: 1.0}}, system: {{instances: {{plant: {{parameters: "
+        f"{{kill_marker: '{marker}'}}}}}}}}}}")
+    out = tiny / "lost"
+    proc = sweep(write(tiny, camp, "lost.yaml"), "--out", out, "--workers", 2,
+                 "--executor", "dask", "--quiet", cwd=tiny)
+    table = {r["lost"]: r for r in rows(out)}
+    assert table["-1.0"]["status"] == "ok", (proc.stderr, table)
+    lost = table["0.5"]
+    assert lost["status"] == "failed" and lost["failure_kind"] == "worker", lost
+    assert "KilledWorker" in lost["failure"] and marker.is_file()
+
+
+@pytest.mark.slow
 def test_resumed_campaign_equals_an_uninterrupted_one(tiny, local_run):
     out, camp = tiny / "resumed", write(tiny, CAMPAIGN)
     proc = sweep(camp, "--out", out, "--limit", 1, "--workers", 1, "--quiet", cwd=tiny)
