@@ -289,6 +289,8 @@ class QMMController:
 
         Returns the held ``BAD_INPUT`` result for bad inputs, else ``(t, x, z_ref, pi_c)`` with
         the scheduling parameters clipped to the polytope (shared by every mode's ``_step``).
+        The sample's unclipped ``pi`` and its weighted vertex model ``(Phi, Gd, G)`` are kept in
+        ``self._pi_raw`` and ``self._current`` (the latency detector reads them too).
         """
         parsed = self._parse(t, x_meas, z_ref, pi)
         if isinstance(parsed, str):
@@ -297,14 +299,17 @@ class QMMController:
         self._push(self._xh, x)
         pi_raw = p_in if p_in is not None else np.array(
             self.model.pi_from_states(self._xh[0], self._xh[self.d]))
-        return t, x, z_ref, self.polytope.clip(pi_raw)
+        pi_c = self.polytope.clip(pi_raw)
+        self._pi_raw = pi_raw
+        self._current = self.polytope.discrete(self.polytope.weights(pi_c))
+        return t, x, z_ref, pi_c
 
     def _step(self, t: object, x_meas: object, z_ref: object, pi: object) -> StepResult:
         begun = self._begin(t, x_meas, z_ref, pi)
         if isinstance(begun, StepResult):
             return begun
         t, x, z_ref, pi_c = begun
-        current = self.polytope.discrete(self.polytope.weights(pi_c))
+        current = self._current
         if self.settings.reference == "governor":
             ref, outcome, cert, solves, iters = self._govern(z_ref, x, current)
             self._push(self._rh, ref.x_ref)

@@ -185,11 +185,8 @@ class LatencyAwareController:
         if r0.status == Status.BAD_INPUT:
             return replace(r0, u=self._u_sent.copy())
         law0 = self.law0
-        x = law0._xh[0]
-        pi_raw = self.model.pi_from_states(law0._xh[0], law0._xh[self.settings.delay])
-        model = law0.polytope.discrete(law0.polytope.weights(np.asarray(r0.pi, dtype=float)))
-        clean = pi_raw[0] == 0.0 and pi_raw[1] == 0.0          # inside the cavity
-        msg = self.votes.add(self.detector.observe(x, model, clean))
+        clean = law0._pi_raw[0] == 0.0 and law0._pi_raw[1] == 0.0   # inside the cavity
+        msg = self.votes.add(self.detector.observe(law0._xh[0], law0._current, clean))
         ref = law0._ref_k
         ff_next = law0.planner.feed_forward_at(t + self.settings.Ts)
         if self._v is None:                       # k = 0: the initial output acts over [t0, t1)

@@ -184,9 +184,9 @@ class QuinticPlanner:
             s = np.linspace(0.0, self.Tm, _N_GRID)
             der = np.array([P.polyval(s, c), P.polyval(s, self._d1), P.polyval(s, self._d2),
                             P.polyval(s, self._d3)])
-            u_ff = np.abs(self._ref(der)[1])                        # (2, N)
-            self._ff_peak = np.max(np.abs(self._ref(der)[1] - self.model.u_trim[:, None]),
-                                   axis=1)
+            ff = self._ref(der)[1]                                  # (2, N)
+            u_ff = np.abs(ff)
+            self._ff_peak = np.max(np.abs(ff - self.model.u_trim[:, None]), axis=1)
             # suffix maxima: _peak[:, j] = max |u_ff| over grid points j..N-1
             self._peak = np.maximum.accumulate(u_ff[:, ::-1], axis=1)[:, ::-1].copy()
 

@@ -177,7 +177,8 @@ def test_default_controller_is_certified_at_either_latency(latency, k_Rc):
     assert run.status[0] == Status.LATENCY_UNKNOWN and np.all(run.status[1:] == 0)
     assert run.settling_time(1.0) <= (1.5 if latency == 0 else 2.5)
     assert run.last_contact() < 0 and np.all(np.abs(run.u) <= U20 + 1e-12)
-    assert np.all(run.aug_level[1:] >= 0) if latency == 1 else True
+    if latency == 1:                          # the latency-1 sets certify every later sample
+        assert np.all(run.aug_level[1:] >= 0)
 
 
 def test_latency1_member_contains_xi_recomputed_from_the_plant(des):
