@@ -21,7 +21,8 @@ import time
 import numpy as np
 
 from .certificate import Certificate, Solution, certify
-from .exact import ExactStrategy, SolveOutcome, SolveRequest
+from .exact import ExactStrategy
+from .solver import SolveOutcome, SolveRequest
 from .model import DesignModel
 from .polytope import Polytope
 from .realtime import RealtimeStrategy

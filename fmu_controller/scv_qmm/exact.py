@@ -18,14 +18,14 @@ import math
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
 from .certificate import Certificate, Solution
 from .lmi import ScaledProblem, delay_basis, psd_sqrt
+from .solver import SolveOutcome, SolveRequest
 
-__all__ = ["SolveRequest", "SolveOutcome", "ExactStrategy", "BOUND_CAP"]
+__all__ = ["ExactStrategy", "BOUND_CAP"]
 
 CLARABEL_OPTIONS = {"chordal_decomposition_merge_method": "none",
                     "iterative_refinement_enable": False}
@@ -36,40 +36,6 @@ certified independently anyway)."""
 BOUND_CAP = 1e3
 """Cap of the normalised input bounds: ``|u/s| <= 1e3``, ``X/s^2 <= 1e6`` (a restriction
 only, so solutions stay certified; it keeps Clarabel's data well scaled at tiny errors)."""
-
-
-@dataclass(frozen=True)
-class SolveRequest:
-    """One sample's problem data (original coordinates, deviations from the reference).
-
-    Attributes
-    ----------
-    xs : list of ndarray, shape (4,)
-        ``[x(k), ..., x(k-d)]`` [SI].
-    current : tuple of ndarray
-        Current discrete model ``(Phi, Gd, G)``.
-    u_lo, u_hi : ndarray, shape (2,)
-        Bounds of the first move (deviation) [rad].
-    tail : ndarray, shape (2,)
-        Symmetric bound of the feedback tail [rad].
-    """
-
-    xs: list
-    current: tuple
-    u_lo: np.ndarray
-    u_hi: np.ndarray
-    tail: np.ndarray
-
-
-@dataclass(frozen=True)
-class SolveOutcome:
-    """Result of a strategy: ``kind`` is ``"solved"``, ``"infeasible"`` or ``"failure"``."""
-
-    kind: str
-    solution: Solution | None
-    solver_status: str
-    iterations: int
-    solver_time: float
 
 
 class ExactStrategy:

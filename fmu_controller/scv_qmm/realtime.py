@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .certificate import TOL_PD, TOL_U, Certificate, Solution, normalised_min_eig
-from .exact import SolveOutcome, SolveRequest
+from .solver import SolveOutcome, SolveRequest
 from .lmi import lmi18, lmi19, psd_sqrt
 from .realtime_table import (REGENERATE, RealtimeTableError, ShapeTable, design_mismatch,
                              load_table, table_path)

@@ -24,7 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .certificate import Solution, certify
-from .exact import ExactStrategy, SolveRequest
+from .exact import ExactStrategy
+from .solver import SolveRequest
 from .model import DesignModel
 from .polytope import Polytope
 from .realtime import RealtimeStrategy

@@ -41,7 +41,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path[:0] = [str(ROOT / "fmu_controller"), str(ROOT / "fmu_plant")]
 
 from scv_qmm import ControllerSettings, QMMController  # noqa: E402
-from scv_qmm.exact import SolveRequest  # noqa: E402
+from scv_qmm.solver import SolveRequest  # noqa: E402
 from scv_qmm.realtime_design import TrainingSample, make_table, select_shapes  # noqa: E402
 from scv_qmm.realtime_table import save_table, table_path  # noqa: E402
 

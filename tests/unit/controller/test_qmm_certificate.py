@@ -7,7 +7,7 @@ import pytest
 
 from scv_qmm import ControllerSettings, QMMController, Status
 from scv_qmm.certificate import Solution, certify, lk_decrease_matrix, normalised_min_eig
-from scv_qmm.exact import SolveRequest
+from scv_qmm.solver import SolveRequest
 from scv_qmm.lmi import lmi17, lmi18, lmi19
 
 TOL = 1e-6

@@ -17,7 +17,7 @@ from support import load_tool
 from scv_qmm import ControllerSettings, QMMController, SettingsError, Status
 from scv_qmm import realtime as rt_mod
 from scv_qmm.certificate import Certificate, certify, normalised_min_eig
-from scv_qmm.exact import SolveRequest
+from scv_qmm.solver import SolveRequest
 from scv_qmm.lmi import lmi18
 from scv_qmm.realtime import MAX_TRIES, RealtimeStrategy, RealtimeTableWarning
 from scv_qmm.realtime_table import (REGENERATE, TABLE_VERSION, RealtimeTableError,
