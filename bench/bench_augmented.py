@@ -59,7 +59,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "fmu_controller"), str(ROOT / "fmu_plant")
 
 from orchestrator.metrics import last_nonzero_time, overshoot_percent, settling_time  # noqa: E402
 from scv_plant import PlantSimulator, VehicleParams  # noqa: E402
-from scv_qmm import ControllerSettings, QMMController  # noqa: E402
+from scv_qmm import ControllerSettings, QMMController, from_settings  # noqa: E402
 
 TS = 0.008
 CONTROLLERS = {
@@ -91,7 +91,7 @@ class Record:
 
 def closed_loop(settings: ControllerSettings, k_Rc: float, x0, z_ref: float, T: float) -> Record:
     """Run one controller against the plant core for ``T`` seconds (``t_k = k Ts``)."""
-    ctl = QMMController(settings)
+    ctl = from_settings(settings)
     plant = PlantSimulator(VehicleParams(k_Rc=k_Rc), x0=tuple(x0), dt=0.0005)
     n = int(round(T / TS))
     X, U, S = np.zeros((n, 4)), np.zeros((n, 2)), np.zeros(n, dtype=int)
@@ -121,7 +121,7 @@ def selection_cost(rec: Record, z_ref: float, repeats: int = 5) -> np.ndarray:
     for _ in range(repeats):
         for k, xi in enumerate(xis):
             t0 = time.perf_counter()
-            rec.ctl.sets.select(xi, 1.0)
+            rec.ctl.backup.sets.select(xi, 1.0)
             best[k] = min(best[k], time.perf_counter() - t0)
     return best
 

@@ -49,8 +49,8 @@ sys.path[:0] = [str(ROOT / "fmu_controller"), str(ROOT / "fmu_plant")]
 t_import = time.perf_counter()
 import cvxpy as cp  # noqa: E402
 
-from scv_qmm import ControllerSettings, QMMController  # noqa: E402
-from scv_qmm.latency_controller import make_controller  # noqa: E402
+from scv_qmm import ControllerSettings, QMMController, from_settings  # noqa: E402
+from scv_qmm.factory import make_controller  # noqa: E402
 from scv_qmm.certificate import certify  # noqa: E402
 from scv_qmm.exact import ExactStrategy  # noqa: E402
 from scv_qmm.lmi import ScaledProblem  # noqa: E402
@@ -68,7 +68,7 @@ def _plant(k_Rc: float):
 def _naive(ctl: QMMController, req, prev) -> float:
     """Build a fresh problem for this sample, solve and certify it; wall time [s]."""
     t0 = time.perf_counter()
-    st = ctl.strategy
+    st = ctl.solver
     fresh = ExactStrategy.__new__(ExactStrategy)
     fresh.__dict__.update(st.__dict__)
     s = ctl.settings
@@ -79,7 +79,7 @@ def _naive(ctl: QMMController, req, prev) -> float:
 
 
 def _defaults(ctl: QMMController, req, prev) -> float:
-    st = ctl.strategy
+    st = ctl.solver
     saved = st.settings
     st.settings = {k: v for k, v in saved.items() if k.startswith(("tol_", "max_iter"))}
     try:
@@ -91,7 +91,7 @@ def _defaults(ctl: QMMController, req, prev) -> float:
 
 
 def _checker(ctl, req):
-    st = ctl.strategy
+    st = ctl.solver
     return lambda sol: certify(sol, req.xs, req.current, ctl.vertices, st.Q1h, st.Rh, st.Nb,
                                req.u_lo, req.u_hi, req.tail, ctl.settings.cert_tol)
 
@@ -116,7 +116,7 @@ def _realtime_loop(T: float, k_Rc: float, mode: str = "realtime", composed: bool
     other processes preempting it), statuses, build time.
     """
     t0 = time.perf_counter()
-    ctl = (make_controller if composed else QMMController)(ControllerSettings(mode=mode))
+    ctl = (make_controller if composed else from_settings)(ControllerSettings(mode=mode))
     build = time.perf_counter() - t0
     plant = _plant(k_Rc)
     times, cpu, statuses = [], [], []
@@ -191,17 +191,17 @@ def _load() -> str:
 def _exact_loop(args, rt_ctl: QMMController) -> dict:
     """Exact-mode closed loop; per solved sample the baselines and the real-time gamma."""
     t0 = time.perf_counter()
-    ctl = QMMController(ControllerSettings(mode="exact"))
+    ctl = from_settings(ControllerSettings(mode="exact"))
     build = time.perf_counter() - t0
     captured: list = []
-    solve = ctl._solve
+    solve = ctl.solve
 
     def spy(req):
         out = solve(req)
         captured.append((req, out))
         return out
 
-    ctl._solve = spy
+    ctl.solve = spy
     plant = _plant(args.k_rc)
     step_all, step_solved, naive, defaults, statuses, ratios = [], [], [], [], [], []
     for k in range(int(round(args.T / TS))):
@@ -217,7 +217,7 @@ def _exact_loop(args, rt_ctl: QMMController) -> dict:
         step_solved.append(r.solve_time)
         req, (out, cert) = captured[0]
         if cert is not None and cert.ok:
-            o2, c2 = rt_ctl._solve(req)
+            o2, c2 = rt_ctl.solve(req)
             ratios.append(o2.solution.gamma / out.solution.gamma
                           if c2 is not None and c2.ok else float("inf"))
         if not args.no_baselines:
@@ -294,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
     warnings.simplefilter("ignore", UserWarning)
     print(f"{datetime.datetime.now().isoformat(timespec='seconds')}  {_machine()}")
     print(f"at start: {_load()} (the machine is shared: wall times include other processes)")
-    rt_ctl = QMMController(ControllerSettings(mode="realtime"))
+    rt_ctl = from_settings(ControllerSettings(mode="realtime"))
     res = {"date": datetime.datetime.now().isoformat(timespec="seconds"), "machine": _machine(),
            "load_start": _load(), "python_import_s": t_import, "cvxpy": cp.__version__,
            **_exact_loop(args, rt_ctl)}

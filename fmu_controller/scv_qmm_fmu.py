@@ -32,7 +32,7 @@ from scv_qmm_fmi.hardened import VarSpec
 
 import scv_qmm
 from scv_qmm.datafiles import using_data_dir
-from scv_qmm.latency_controller import make_controller
+from scv_qmm.factory import make_controller
 
 _S = scv_qmm.ControllerSettings()
 _MODES = scv_qmm.settings.MODES

@@ -2,9 +2,14 @@
 
 Public API::
 
-    from scv_qmm import ControllerSettings, QMMController, StepResult, Status, SettingsError
-    ctl = QMMController(ControllerSettings())
-    r = ctl.step(t_k, x_meas=(z, w, theta, q), z_ref=1.0)   # command held over [t_k, t_k+Ts)
+    from scv_qmm import ControllerSettings, make_controller
+    ctl = make_controller(ControllerSettings())   # every mode, certified at latency 0 and 1
+    r = ctl.step(t_k, x_meas=(z, w, theta, q), z_ref=1.0)   # command for [t_k, t_k+Ts)
+
+``from_settings(settings)`` builds the latency-0 pipeline of a mode alone
+(:class:`QMMController`); ``make_controller`` composes it with the latency-1 design and the
+latency detector. Both are in :mod:`scv_qmm.factory`, the one place where a mode name becomes
+parts.
 
 The package ships its own design model and never imports the plant core.
 
@@ -16,7 +21,9 @@ References
    control using linear matrix inequalities", Automatica 32 (1996).
 """
 from .controller import QMMController
+from .factory import from_settings, make_controller
 from .settings import ControllerSettings, SettingsError
 from .status import Status, StepResult
 
-__all__ = ["ControllerSettings", "QMMController", "SettingsError", "Status", "StepResult"]
+__all__ = ["ControllerSettings", "QMMController", "SettingsError", "Status", "StepResult",
+           "from_settings", "make_controller"]

@@ -1,9 +1,28 @@
-"""The QMM controller: history, scheduling, reference shaping, solve, certificate, fallback.
+"""The QMM controller: one step pipeline of composable parts.
+
+Per sample, :meth:`QMMController.step` runs, in this order and written once:
+
+1. **inputs**: parse and bound the measurement, time and reference (bad input: the last
+   command held, ``BAD_INPUT``);
+2. **history**: push the measurement (the delayed states are the measurements of the
+   previous ``d`` samples; before the first sample the history is the first measurement);
+3. **scheduling**: ``pi`` from the measured history (or the ``pi`` input), clipped to the
+   polytope, and the sample's vertex-weighted model ``(Phi, Gd, G)``;
+4. **reference shaping** (the *shaper*: a planner, optionally a reference governor that
+   bisects toward the largest certified step);
+5. **decision**: the *online* part (:class:`~scv_qmm.online.OnlineSolve`, a
+   :class:`~scv_qmm.solver.Solver` with its certificate) and/or the *backup* part
+   (:class:`~scv_qmm.backup.AugmentedBackup`, the stored nested sets);
+6. **fallback** when nothing certified the sample (``"last_gain"``: the last certified gain
+   saturated, ``"trim"``: the feed-forward);
+7. **result**: saturation, a final finite check, :class:`~scv_qmm.status.StepResult`.
+
+A mode is a choice of parts, made once by :func:`scv_qmm.factory.from_settings`; nothing here
+looks at the mode name.
 
 Sampling semantics: ``step(t_k, x_meas, z_ref)`` reads the measurement taken at ``t_k`` and
-returns the command to hold over ``[t_k, t_k + Ts)``. Call it once per sample (the delayed
-states are the measurements of the previous ``d`` calls; before the first call the history
-is the first measurement, as the plant's constant pre-history).
+returns the command to hold over ``[t_k, t_k + Ts)`` (command latency 0; the latency-1 design
+is composed around this pipeline in :mod:`scv_qmm.latency_controller`).
 
 References
 ----------
@@ -14,38 +33,24 @@ References
 """
 from __future__ import annotations
 
-import importlib
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 
-from .certificate import Certificate, Solution, certify
-from .exact import ExactStrategy
-from .solver import SolveOutcome, SolveRequest
+from .backup import AugmentedBackup
+from .certificate import Certificate, Solution
 from .model import DesignModel
+from .online import OnlineSolve
 from .polytope import Polytope
-from .realtime import RealtimeStrategy
-from .reference import ConstantPlanner, QuinticPlanner, RateLimitPlanner, RefPoint, govern
+from .reference import RefPoint, govern
 from .settings import ControllerSettings, SettingsError
+from .solver import SolveOutcome, SolveRequest
 from .state import decode_state, encode_state
 from .status import Status, StepResult
 
-__all__ = ["QMMController", "STRATEGIES"]
-
-STRATEGIES = {"exact": ExactStrategy, "realtime": RealtimeStrategy,
-              "realtime_augmented": RealtimeStrategy, "exact_augmented": ExactStrategy,
-              "augmented": None}
-"""Solver strategy per ``ControllerSettings.mode``: ``from_settings(settings, vertices)`` and
-``solve(request, previous_solution, check) -> (SolveOutcome, Certificate | None)``, plus the
-attributes ``Q1h``, ``Rh``, ``Nb`` used by the certificate and ``handles_zero_deviation``;
-None: the mode solves nothing online."""
-
-CONTROLLERS = {"augmented": "augmented_controller.AugmentedController",
-               "realtime_augmented": "augmented_controller.ExactAugmentedController",
-               "exact_augmented": "augmented_controller.ExactAugmentedController"}
-"""``mode`` values served by a subclass of :class:`QMMController` ("module.Class" in this
-package, imported on first use): ``QMMController(settings)`` returns an instance of it."""
+__all__ = ["QMMController", "Z_REF_MAX", "X_MAX"]
 
 Z_REF_MAX = 1.0e4
 """Largest commanded depth magnitude [m] (beyond it a sample is BAD_INPUT: the reference plan's
@@ -58,69 +63,63 @@ _SOL_FIELDS = (("gamma", ()), ("u", (2,)), ("Q", (4, 4)), ("W", None), ("Y", (2,
 
 
 class QMMController:
-    """Quasi-min-max robust MPC of the supercavitating vehicle (online mode per ``settings.mode``).
+    """Quasi-min-max robust MPC of the supercavitating vehicle, as a pipeline of parts.
+
+    Build it with :func:`scv_qmm.factory.from_settings` (``from scv_qmm import from_settings``),
+    which turns ``settings.mode`` into parts; the constructor takes the parts themselves.
 
     Parameters
     ----------
-    settings : ControllerSettings, optional
-        Validated at construction; defaults to ``ControllerSettings()``.
-
-    Raises
-    ------
-    SettingsError
-        Listing every problem of ``settings.problems()``.
-
-    Attributes
-    ----------
+    settings : ControllerSettings
+        Validated settings (the parts were made from them).
     model : DesignModel
         The controller's own design model.
     polytope : Polytope
         Vertex set with the discrete vertex models.
-    strategy : RealtimeStrategy or ExactStrategy
-        Solver strategy of ``settings.mode`` (:data:`STRATEGIES`).
+    online : OnlineSolve or None
+        The online solve (exact or real-time solver with its certificate); None: no LMI is
+        solved online.
+    backup : AugmentedBackup or None
+        The stored nested augmented-state sets; None: none.
+    new_planner : callable
+        Makes a fresh reference planner (the shaper); called at construction and reset.
+    governor_iters : int or None
+        Bisection steps of the reference governor; None: the planner's reference as it is.
+    fallback : {"last_gain", "trim"}
+        Law of the online part when a sample is not certified.
+
+    Attributes
+    ----------
+    solver : Solver or None
+        ``online.solver``.
     build_time : float
-        Wall time of the construction [s].
+        Wall time of the construction [s] (set by the factory).
     """
 
-    def __new__(cls, settings: ControllerSettings | None = None) -> "QMMController":
-        """Dispatch the modes of :data:`CONTROLLERS` to their subclass."""
-        mode = getattr(settings, "mode", None)
-        target = CONTROLLERS.get(mode) if cls is QMMController and isinstance(mode, str) else None
-        if target is not None:
-            module, name = target.rsplit(".", 1)
-            cls = getattr(importlib.import_module(f".{module}", __package__), name)
-        return super().__new__(cls)
-
-    def __init__(self, settings: ControllerSettings | None = None) -> None:
-        t0 = time.perf_counter()
-        s = ControllerSettings() if settings is None else settings
-        if not isinstance(s, ControllerSettings):
-            raise SettingsError(f"settings must be ControllerSettings, got {type(s).__name__}")
-        probs = s.problems()
-        if probs:
-            raise SettingsError("invalid ControllerSettings: " + "; ".join(probs))
-        self.settings = s
-        self.d = s.delay
-        self.u_max = s.u_max_vec
-        self.model = DesignModel(V=s.V, L=s.L, R=s.R, Rn=s.Rn, m=s.m, n=s.n, sigma=s.sigma,
-                                 Cx0=s.Cx0, g=s.g, k_Rc=s.k_Rc, cavitator_in_A=s.cavitator_in_A)
-        self.polytope = Polytope(s.polytope, self.model, s.Ts)
-        self.vertices = [(v.Phi, v.Gd, v.G) for v in self.polytope.models]
-        strategy = STRATEGIES[s.mode]
-        self.strategy = None if strategy is None else strategy.from_settings(s, self.vertices)
-        if s.reference == "quintic":
-            self.planner = QuinticPlanner(self.model, self.u_max, s.Tm, s.ff_fraction)
-        elif s.reference == "rate_limit":
-            self.planner = RateLimitPlanner(self.model, self.u_max, s.rate, s.Ts)
-        else:
-            self.planner = ConstantPlanner(self.model, self.u_max)
+    def __init__(self, settings: ControllerSettings, model: DesignModel, polytope: Polytope,
+                 online: OnlineSolve | None, backup: AugmentedBackup | None,
+                 new_planner: Callable[[], object], governor_iters: int | None,
+                 fallback: str) -> None:
+        if online is None and backup is None:
+            raise SettingsError("QMMController needs an online solve or a backup part")
+        self.settings, self.model, self.polytope = settings, model, polytope
+        self.d, self.u_max = settings.delay, settings.u_max_vec
+        self.vertices = [(v.Phi, v.Gd, v.G) for v in polytope.models]
+        self.online, self.backup, self.fallback = online, backup, fallback
+        self.solver = None if online is None else online.solver
+        self.new_planner, self.governor_iters = new_planner, governor_iters
+        self.planner = new_planner()
         self._sol0: Solution | None = None
+        self.build_time = 0.0
         self.reset()
-        if s.initial_gain and self.strategy is not None:
-            out, cert = self._probe(self.polytope.discrete(self.polytope.weights(np.zeros(2))))
-            self._sol0 = out.solution if cert is not None and cert.ok else None
-            self.reset()
-        self.build_time = time.perf_counter() - t0
+
+    def initial_gain(self) -> None:
+        """Certify a fallback gain at rest (1 mm depth error) so ``last_gain`` has one at k=0."""
+        if self.online is None:
+            return
+        out, cert = self.online.probe(self.polytope.discrete(self.polytope.weights(np.zeros(2))))
+        self._sol0 = out.solution if cert is not None and cert.ok else None
+        self.reset()
 
     # -- public API -----------------------------------------------------------------------
     def reset(self) -> None:
@@ -128,12 +127,15 @@ class QMMController:
         self._k = 0
         self._xh: list[np.ndarray] = []   # measurements, newest first, length d+1
         self._rh: list[np.ndarray] = []   # state references, newest first, length d+1
-        self.planner = type(self.planner)(*self._planner_args())
+        self.planner = self.new_planner()
         self._gov_z: float | None = None
         self._sol = self._sol0              # last certified solution (normalisation hint)
         self._F = None if self._sol0 is None else self._sol0.F
         self._gamma = 0.0
         self._u_last: np.ndarray | None = None
+        self.pi_raw: np.ndarray | None = None
+        self.model_k: tuple | None = None
+        self.reference: RefPoint | None = None
         self.counts = {s.name: 0 for s in Status}
 
     def initial_command(self) -> np.ndarray:
@@ -158,6 +160,9 @@ class QMMController:
         -------
         StepResult
             Never raises; bad inputs give ``Status.BAD_INPUT`` and a finite bounded command.
+            After the call, :attr:`pi_raw` (unclipped scheduling), :attr:`model_k` (the
+            sample's ``(Phi, Gd, G)``) and :attr:`reference` (its :class:`RefPoint`) describe
+            the sample (None before the first valid one).
         """
         t_start = time.perf_counter()
         snapshot = (list(self._xh), list(self._rh))
@@ -170,6 +175,31 @@ class QMMController:
         self.counts[Status(res.status).name] += 1
         self._k += 1
         return res
+
+    def solve(self, req: SolveRequest) -> tuple[SolveOutcome, Certificate | None]:
+        """The online part's outcome and certificate for ``req`` (the last certified solution
+        as the hint); every online solve of the pipeline goes through here."""
+        return self.online.solve(req, self._sol)
+
+    def request(self, ref: RefPoint, current: tuple) -> SolveRequest:
+        """This sample's :class:`SolveRequest` for the reference point ``ref``."""
+        xs = self._deviations(ref)
+        return SolveRequest(xs, current, -self.u_max - ref.u_ff, self.u_max - ref.u_ff,
+                            ref.tail)
+
+    def deviation(self, ref: RefPoint | None = None) -> np.ndarray:
+        """Augmented deviation ``xi = [x(k) - x_r(k); ...; x(k-d) - x_r(k-d)]`` (the same
+        deviations as the online request); ``ref`` defaults to this sample's reference."""
+        return np.concatenate(self._deviations(self.reference if ref is None else ref))
+
+    @property
+    def measurement(self) -> np.ndarray | None:
+        """The newest measurement in the history (None before the first sample)."""
+        return self._xh[0] if self._xh else None
+
+    def sent(self, u: np.ndarray) -> None:
+        """The command actually sent for this sample (a held command repeats it)."""
+        self._u_last = np.array(u, dtype=float)
 
     def get_state(self) -> bytes:
         """Run-time state (histories, planner, governor, gain, counters) as bytes."""
@@ -192,17 +222,17 @@ class QMMController:
         """
         p = decode_state(self.settings, blob, _STATE_KEYS)
         try:
-            xh = [self._vec(x, 4, "xh") for x in p["xh"]]
-            rh = [self._vec(x, 4, "rh") for x in p["rh"]]
+            xh = [_vec(x, 4, "xh") for x in p["xh"]]
+            rh = [_vec(x, 4, "rh") for x in p["rh"]]
             if len(xh) not in (0, self.d + 1) or len(rh) not in (0, self.d + 1):
                 raise SettingsError(f"controller state: histories must hold {self.d + 1} "
                                     "entries")
             F = None if p["F"] is None else np.array(p["F"], dtype=float)
             if F is not None and F.shape != (2, 4):
                 raise SettingsError("controller state: 'F' must be 2x4")
-            u_last = None if p["u_last"] is None else self._vec(p["u_last"], 2, "u_last")
+            u_last = None if p["u_last"] is None else _vec(p["u_last"], 2, "u_last")
             counts = {s.name: int(p["counts"][s.name]) for s in Status}
-            planner = type(self.planner)(*self._planner_args())
+            planner = self.new_planner()
             planner.set_state(p["planner"])
             gov_z = None if p["gov_z"] is None else float(p["gov_z"])
             k, gamma = int(p["k"]), float(p["gamma"])
@@ -215,32 +245,105 @@ class QMMController:
         self._u_last, self.counts, self._gov_z = u_last, counts, gov_z
         self.planner, self._sol = planner, sol
 
-    # -- internals ------------------------------------------------------------------------
-    def _planner_args(self) -> tuple:
-        s = self.settings
-        if isinstance(self.planner, QuinticPlanner):
-            return (self.model, self.u_max, s.Tm, s.ff_fraction)
-        if isinstance(self.planner, RateLimitPlanner):
-            return (self.model, self.u_max, s.rate, s.Ts)
-        return (self.model, self.u_max)
+    # -- the pipeline ---------------------------------------------------------------------
+    def _step(self, t: object, x_meas: object, z_ref: object, pi: object) -> StepResult:
+        parsed = self._parse(t, x_meas, z_ref, pi)
+        if isinstance(parsed, str):
+            return self._hold(Status.BAD_INPUT, parsed)
+        t, x, z_ref, p_in = parsed
+        pi_c = self._schedule(x, p_in)
+        if self.governor_iters is not None:
+            ref, found, solves, iters = self._govern(z_ref, x)
+            self._push(self._rh, ref.x_ref)
+        else:
+            ref = self.planner.sample(t, z_ref, x[0])
+            self._push(self._rh, ref.x_ref)
+            _, found, iters = self._attempt(ref)
+            solves = 1
+        self.reference = ref
+        level = -1.0
+        if self.online is not None:
+            u, status, gamma, detail = self._online_law(ref, *found)
+        else:
+            u, status, detail = self.backup.alone(ref, found)
+            gamma, level = 0.0, float(found.level)
+            if found.certified and self.governor_iters is not None:
+                self._gov_z = ref.z
+            u = np.clip(u, -self.u_max, self.u_max)
+        if not np.all(np.isfinite(u)):
+            u, status = np.clip(self.model.u_trim, -self.u_max, self.u_max), Status.BAD_INPUT
+        self._u_last = u
+        if self.online is not None and self.backup is not None:
+            both = self.backup.refine(u, status, detail, ref, self.deviation(ref), self.u_max)
+            if both is not None:
+                u, status, applied, detail, level = both
+                gamma = gamma if applied else 0.0
+                self._u_last = u
+        return StepResult(u.copy(), int(status), float(gamma), 0.0, float(ref.z),
+                          bool(ref.z != z_ref), solves, iters, (float(pi_c[0]), float(pi_c[1])),
+                          detail, level)
 
-    def _solution(self, d: dict) -> Solution:
-        r = self.strategy.Nb.shape[1]
-        vals = {}
-        for k, shape in _SOL_FIELDS:
-            a = np.array(d[k], dtype=float)
-            want = (r, r) if shape is None else shape
-            if a.shape != want:
-                raise SettingsError(f"controller state: 'sol.{k}' must have shape {want}")
-            vals[k] = float(a) if k == "gamma" else a
-        return Solution(**vals)
+    def _schedule(self, x: np.ndarray, p_in: np.ndarray | None) -> np.ndarray:
+        """Record the measurement; the sample's clipped ``pi`` (and :attr:`model_k`)."""
+        self._push(self._xh, x)
+        pi_raw = p_in if p_in is not None else np.array(
+            self.model.pi_from_states(self._xh[0], self._xh[self.d]))
+        pi_c = self.polytope.clip(pi_raw)
+        self.pi_raw = pi_raw
+        self.model_k = self.polytope.discrete(self.polytope.weights(pi_c))
+        return pi_c
 
-    @staticmethod
-    def _vec(x: object, n: int, name: str) -> np.ndarray:
-        a = np.array(x, dtype=float)
-        if a.shape != (n,):
-            raise SettingsError(f"controller state: '{name}' entries must have {n} values")
-        return a
+    def _attempt(self, ref: RefPoint) -> tuple[bool, tuple, int]:
+        """Decide this sample for ``ref``: ``(certified, found, iterations)`` with ``found``
+        the online ``(outcome, certificate)`` or, without an online part, the backup's
+        selection."""
+        if self.online is not None:
+            out, cert = self.solve(self.request(ref, self.model_k))
+            return cert is not None and cert.ok, (out, cert), out.iterations
+        sel = self.backup.select(self.deviation(ref), ref.tail)
+        return sel.certified, sel, 0
+
+    def _online_law(self, ref: RefPoint, outcome: SolveOutcome, cert: Certificate | None
+                    ) -> tuple[np.ndarray, Status, float, str]:
+        """The online part's command: the certified move, else the fallback law."""
+        if cert is not None and cert.ok:
+            sol = outcome.solution
+            u = np.clip(ref.u_ff + sol.u, -self.u_max, self.u_max)
+            self._F, self._gamma, self._sol = sol.F, sol.gamma, sol
+            if self.governor_iters is not None:
+                self._gov_z = ref.z
+            return u, Status.CERTIFIED, sol.gamma, outcome.solver_status
+        status = (Status.FALLBACK_INFEASIBLE if outcome.kind == "infeasible"
+                  else Status.FALLBACK_UNCERTIFIED)
+        detail = outcome.solver_status if cert is None else cert.reason
+        if self.fallback == "trim":
+            u = ref.u_ff
+        elif self._F is None:
+            u, status = ref.u_ff, Status.NO_GAIN
+        else:
+            xs0 = self._xh[0] - (self._rh[0] if self.planner.shape_history else ref.x_ref)
+            u = ref.u_ff + self._F @ xs0
+        return np.clip(u, -self.u_max, self.u_max), status, 0.0, detail
+
+    def _govern(self, target: float, x: np.ndarray) -> tuple[RefPoint, tuple, int, int]:
+        """Reference governor (see :func:`~scv_qmm.reference.govern`)."""
+        last = float(x[0]) if self._gov_z is None else self._gov_z
+        tally = [0, 0]
+
+        def attempt(z: float):
+            ref = self.planner.point(z)
+            ok, found, iters = self._attempt(ref)
+            tally[0], tally[1] = tally[0] + 1, tally[1] + iters
+            return ok, (ref, found)
+
+        ref, found = govern(target, last, attempt, self.governor_iters, retreat=float(x[0]))
+        return ref, found, tally[0], tally[1]
+
+    # -- helpers --------------------------------------------------------------------------
+    def _deviations(self, ref: RefPoint) -> list[np.ndarray]:
+        if self.planner.shape_history:
+            return [xm - xr for xm, xr in zip(self._xh, self._rh)]
+        return [xm - ref.x_ref for xm in self._xh]
 
     def _parse(self, t: object, x_meas: object, z_ref: object, pi: object):
         """Validated ``(t, x, z_ref, pi)`` or a reason string."""
@@ -284,141 +387,22 @@ class QMMController:
         z = float(self._rh[0][0]) if self._rh else 0.0
         return StepResult(u.copy(), int(status), 0.0, 0.0, z, False, 0, 0, (0.0, 0.0), detail)
 
-    def _begin(self, t: object, x_meas: object, z_ref: object, pi: object
-               ) -> StepResult | tuple:
-        """Parse the sample's inputs and record the measurement.
+    def _solution(self, d: dict) -> Solution:
+        if self.solver is None:
+            raise SettingsError("controller state: mode 'augmented' stores no LMI solution")
+        r = self.solver.Nb.shape[1]
+        vals = {}
+        for k, shape in _SOL_FIELDS:
+            a = np.array(d[k], dtype=float)
+            want = (r, r) if shape is None else shape
+            if a.shape != want:
+                raise SettingsError(f"controller state: 'sol.{k}' must have shape {want}")
+            vals[k] = float(a) if k == "gamma" else a
+        return Solution(**vals)
 
-        Returns the held ``BAD_INPUT`` result for bad inputs, else ``(t, x, z_ref, pi_c)`` with
-        the scheduling parameters clipped to the polytope (shared by every mode's ``_step``).
-        The sample's unclipped ``pi`` and its weighted vertex model ``(Phi, Gd, G)`` are kept in
-        ``self._pi_raw`` and ``self._current`` (the latency detector reads them too).
-        """
-        parsed = self._parse(t, x_meas, z_ref, pi)
-        if isinstance(parsed, str):
-            return self._hold(Status.BAD_INPUT, parsed)
-        t, x, z_ref, p_in = parsed
-        self._push(self._xh, x)
-        pi_raw = p_in if p_in is not None else np.array(
-            self.model.pi_from_states(self._xh[0], self._xh[self.d]))
-        pi_c = self.polytope.clip(pi_raw)
-        self._pi_raw = pi_raw
-        self._current = self.polytope.discrete(self.polytope.weights(pi_c))
-        return t, x, z_ref, pi_c
 
-    def _step(self, t: object, x_meas: object, z_ref: object, pi: object) -> StepResult:
-        begun = self._begin(t, x_meas, z_ref, pi)
-        if isinstance(begun, StepResult):
-            return begun
-        t, x, z_ref, pi_c = begun
-        current = self._current
-        if self.settings.reference == "governor":
-            ref, outcome, cert, solves, iters = self._govern(z_ref, x, current)
-            self._push(self._rh, ref.x_ref)
-        else:
-            ref = self.planner.sample(t, z_ref, x[0])
-            self._push(self._rh, ref.x_ref)
-            req = self._request(ref, current)
-            outcome, cert = self._solve(req)
-            solves, iters = 1, outcome.iterations
-        self._ref_k = ref  # the sample's reference point (used by the augmented subclasses)
-        xs0 = self._xh[0] - (self._rh[0] if self.planner.shape_history else ref.x_ref)
-        if cert is not None and cert.ok:
-            sol = outcome.solution
-            u = np.clip(ref.u_ff + sol.u, -self.u_max, self.u_max)
-            self._F, self._gamma, self._sol = sol.F, sol.gamma, sol
-            status, gamma, detail = Status.CERTIFIED, sol.gamma, outcome.solver_status
-            if self.settings.reference == "governor":
-                self._gov_z = ref.z
-        else:
-            status = (Status.FALLBACK_INFEASIBLE if outcome.kind == "infeasible"
-                      else Status.FALLBACK_UNCERTIFIED)
-            detail = outcome.solver_status if cert is None else cert.reason
-            if self.settings.fallback == "trim":
-                u = ref.u_ff
-            elif self._F is None:
-                u, status = ref.u_ff, Status.NO_GAIN
-            else:
-                u = ref.u_ff + self._F @ xs0
-            u, gamma = np.clip(u, -self.u_max, self.u_max), 0.0
-        if not np.all(np.isfinite(u)):
-            u, status = np.clip(self.model.u_trim, -self.u_max, self.u_max), Status.BAD_INPUT
-        self._u_last = u
-        return StepResult(u.copy(), int(status), float(gamma), 0.0, float(ref.z),
-                          bool(ref.z != z_ref), solves, iters, (float(pi_c[0]), float(pi_c[1])),
-                          detail)
-
-    def _request(self, ref: RefPoint, current: tuple) -> SolveRequest:
-        if self.planner.shape_history:
-            xs = [xm - xr for xm, xr in zip(self._xh, self._rh)]
-        else:
-            xs = [xm - ref.x_ref for xm in self._xh]
-        return SolveRequest(xs, current, -self.u_max - ref.u_ff, self.u_max - ref.u_ff,
-                            ref.tail)
-
-    def _solve(self, req: SolveRequest) -> tuple[SolveOutcome, Certificate | None]:
-        st = self.strategy
-
-        def check(sol: Solution) -> Certificate:
-            return certify(sol, req.xs, req.current, self.vertices, st.Q1h, st.Rh, st.Nb,
-                           req.u_lo, req.u_hi, req.tail, self.settings.cert_tol)
-
-        if not st.handles_zero_deviation and \
-                float(np.linalg.norm(np.concatenate(req.xs) * np.tile(st.Dx, self.d + 1))) \
-                <= self.settings.norm_floor:
-            return self._solve_zero(req, check)
-        return st.solve(req, self._sol, check)
-
-    def _solve_zero(self, req: SolveRequest, check):
-        """Deviation below ``norm_floor``: ``u(k|k) = 0`` with a re-used (Q, W, Y, X).
-
-        (18') and (19) do not depend on the state and are homogeneous, so the last
-        certified solution (or a probe solved at a 1 mm depth error) scaled by ``c`` with
-        ``rho <= c <= min_j tail_j^2 / X_jj`` (``rho`` = the (17) quadratic form at ``u = 0``)
-        satisfies (17)-(20) for this sample; it is re-certified like any solution. When no
-        such ``c`` exists the problem is solved normally.
-        """
-        cand, iters = self._sol, 0
-        if cand is None:
-            out, cert = self._probe(req.current)
-            if cert is None or not cert.ok:
-                return self.strategy.solve(req, None, check)
-            cand, iters = out.solution, out.iterations
-        st, x0 = self.strategy, req.xs[0]
-        Phi, Gd, _ = req.current
-        m = Phi @ x0 + Gd @ req.xs[self.d]
-        rho = float(x0 @ (st.Q1h @ st.Q1h) @ x0) / cand.gamma \
-            + float(m @ np.linalg.solve(cand.Q, m))
-        for x in req.xs[:self.d]:
-            r = st.Nb.T @ x
-            rho += float(r @ np.linalg.solve(cand.W, r))
-        c_max = 1.0 / max(float(np.max(np.diag(cand.X) / np.maximum(req.tail**2, 1e-300))),
-                          1e-300)
-        c = min(max(2.0 * rho, 1e-6), c_max)
-        sol = Solution(c * cand.gamma, np.zeros(2), c * cand.Q, c * cand.W, c * cand.Y,
-                       c * cand.X)
-        cert = check(sol)
-        if not cert.ok or c <= rho:
-            return self.strategy.solve(req, self._sol, check)
-        return SolveOutcome("solved", sol, "below norm_floor: u(k|k) = 0", iters, 0.0), cert
-
-    def _probe(self, current: tuple) -> tuple[SolveOutcome, Certificate | None]:
-        """Solve (17)-(20) at rest with a 1 mm depth error (trim bounds) for a gain."""
-        ref = ConstantPlanner(self.model, self.u_max).point(0.0)
-        xs = [np.array([-1e-3, 0.0, 0.0, 0.0])] * (self.d + 1)
-        req = SolveRequest(xs, current, -self.u_max - ref.u_ff, self.u_max - ref.u_ff, ref.tail)
-        return self._solve(req)
-
-    def _govern(self, target: float, x: np.ndarray, current: tuple):
-        """Reference governor (see :func:`~scv_qmm.reference.govern`)."""
-        last = float(x[0]) if self._gov_z is None else self._gov_z
-        tally = [0, 0]
-
-        def attempt(z: float):
-            ref = self.planner.point(z)
-            out, cert = self._solve(self._request(ref, current))
-            tally[0], tally[1] = tally[0] + 1, tally[1] + out.iterations
-            return cert is not None and cert.ok, (ref, out, cert)
-
-        ref, out, cert = govern(target, last, attempt, self.settings.governor_iters,
-                                retreat=float(x[0]))
-        return ref, out, cert, tally[0], tally[1]
+def _vec(x: object, n: int, name: str) -> np.ndarray:
+    a = np.array(x, dtype=float)
+    if a.shape != (n,):
+        raise SettingsError(f"controller state: '{name}' entries must have {n} values")
+    return a

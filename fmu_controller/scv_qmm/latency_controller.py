@@ -1,21 +1,24 @@
 """The controller certified at command latency 0 and 1: two designs and a latency detector.
 
-``make_controller(settings)`` is the one entry point of the FMU and of every user: it composes
+:func:`scv_qmm.factory.make_controller` (the one entry point of the FMU and of every user)
+composes, in :class:`LatencyAwareController`,
 
-* the **latency-0 law**: the configured ``mode`` (:class:`~scv_qmm.controller.QMMController`,
-  the command computed at ``t_k`` acts over ``[t_k, t_k + Ts)``);
-* the **latency-1 law** (:class:`LatencyOneLaw`): the nested augmented-state sets designed with
-  the last sent command in the state (18 states, ``data/augmented_hull_lat1.npz``, the 5-vertex
-  hull covering k_Rc 0.8..1.2), for a command acting over ``[t_k+1, t_k+2)``;
+* the **latency-0 law**: the pipeline of the configured ``mode``
+  (:class:`~scv_qmm.controller.QMMController`, the command computed at ``t_k`` acts over
+  ``[t_k, t_k + Ts)``);
+* the **latency-1 law**: the nested augmented-state sets designed with the last sent command in
+  the state (an :class:`~scv_qmm.backup.AugmentedBackup` on 18 states,
+  ``data/augmented_hull_lat1.npz``, the 5-vertex hull covering k_Rc 0.8..1.2), for a command
+  acting over ``[t_k+1, t_k+2)``: ``u(k) = u_ff(t_k+1) + F(level) xi`` with
+  ``xi = [x(k) - x_r(k); ...; x(k-d) - x_r(k-d); u(k-1) - u_ff(t_k)]``;
 * the **detector** (:mod:`scv_qmm.latency`), fed with every measurement and every sent command.
 
 Per sample the latency-0 law always runs (it keeps its history, reference plan and gains
 current); the command sent is the law of the latency in force: ``command_latency`` when fixed,
 else the detected one. Until the first informative sample (``auto``) the latency-0 command is
 sent, from the second such sample on moved at most ``PROBE_MAX`` from the last sent command
-(status ``LATENCY_UNKNOWN``); a
-fixed latency that the measurements contradict keeps its law and reports ``LATENCY_MISMATCH``
-with a warning (:attr:`LatencyAwareController.notices`).
+(status ``LATENCY_UNKNOWN``); a fixed latency that the measurements contradict keeps its law and
+reports ``LATENCY_MISMATCH`` with a warning (:attr:`LatencyAwareController.notices`).
 
 Which latencies a mode certifies (:data:`CERTIFIES`): ``realtime`` and ``exact`` (the paper's
 LK form, infeasible at one sample, command-latency.md) latency 0 only; ``augmented``,
@@ -35,17 +38,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from .augmented import NestedSets
-from .augmented_controller import _deviation, load_for
+from .backup import AugmentedBackup
 from .controller import QMMController
 from .latency import LatencyDetector, LatencyVotes
-from .polytope import Polytope
-from .settings import ControllerSettings, SettingsError
+from .settings import SettingsError
 from .state import decode_state, encode_state
 from .status import Status, StepResult
 
-__all__ = ["CERTIFIES", "LatencyAwareController", "LatencyOneLaw", "make_controller",
-           "PROBE_MAX", "LATENCY1_POLYTOPE"]
+__all__ = ["CERTIFIES", "LatencyAwareController", "PROBE_MAX", "LATENCY1_POLYTOPE"]
 
 CERTIFIES = {"realtime": (0,), "exact": (0,), "augmented": (0, 1),
              "realtime_augmented": (0, 1), "exact_augmented": (0, 1)}
@@ -63,77 +63,46 @@ UNKNOWN_WARN = 25
 _KEYS = ("law0", "det", "votes", "v", "u_sent", "k", "counts", "warned")
 
 
-def make_controller(settings: ControllerSettings | None = None) -> "LatencyAwareController":
-    """The controller for ``settings`` (every mode, every ``command_latency``)."""
-    return LatencyAwareController(settings)
-
-
-class LatencyOneLaw:
-    """The latency-1 sets: ``u(k) = u_ff(t_k+1) + F(level) xi``, ``xi`` with ``u(k-1)``.
-
-    ``xi = [x(k) - x_r(k); ...; x(k-d) - x_r(k-d); u(k-1) - u_ff(t_k)]``: the deviations of the
-    latency-0 law's history and the deviation of the command that acts over ``[t_k, t_k+1)``
-    from the feed-forward planned for that interval.
-    """
-
-    def __init__(self, s: ControllerSettings, model) -> None:
-        s1 = replace(s, polytope=LATENCY1_POLYTOPE)
-        self.design = load_for(s1, Polytope(LATENCY1_POLYTOPE, model, s.Ts), latency=1)
-        self.sets = NestedSets(self.design)
-        self.fallback = s.fallback
-
-    def command(self, xi: np.ndarray, ff_next: np.ndarray, tail: np.ndarray
-                ) -> tuple[np.ndarray, Status, float, str]:
-        """Unsaturated command, status, level and detail for ``xi``."""
-        sel = self.sets.select(xi, self.sets.scale(tail))
-        if sel.certified:
-            return ff_next + sel.u, Status.CERTIFIED, float(sel.level), \
-                f"latency-1 set level {sel.level:.4f}"
-        detail = f"outside the latency-1 sets (xi' P_0 xi / a^2 = {sel.value:.4g})"
-        if self.fallback == "trim":
-            return ff_next.copy(), Status.FALLBACK_INFEASIBLE, -1.0, detail + ", trim"
-        return ff_next + sel.u, Status.FALLBACK_INFEASIBLE, -1.0, \
-            detail + ", outermost gain saturated"
-
-
 class LatencyAwareController:
     """Controller with a certified design per command latency (see module docstring).
 
     Same interface as :class:`~scv_qmm.controller.QMMController`: ``step``, ``reset``,
     ``initial_command``, ``get_state``/``set_state``, ``counts``, ``settings``, ``model``.
 
-    Attributes
+    Parameters
     ----------
     law0 : QMMController
         The configured mode (the latency-0 law).
-    law1 : LatencyOneLaw or None
+    law1 : AugmentedBackup or None
         The latency-1 sets (None for modes that certify latency 0 only).
+
+    Attributes
+    ----------
     notices : list of (bool, str)
         Messages since the last :meth:`pop_notices`: ``(is_warning, text)``; the detected
         latency is information, a mismatch or a latency that stays unknown a warning.
     latency : int or None
         The latency whose law is applied (None: unknown yet).
+    build_time : float
+        Wall time of the construction [s] (set by the factory).
     """
 
-    def __init__(self, settings: ControllerSettings | None = None) -> None:
-        t0 = time.perf_counter()
-        self.law0 = QMMController(settings)
-        s = self.settings = self.law0.settings
-        self.model, self.u_max = self.law0.model, self.law0.u_max
+    def __init__(self, law0: QMMController, law1: AugmentedBackup | None) -> None:
+        self.law0, self.law1 = law0, law1
+        s = self.settings = law0.settings
+        self.model, self.u_max = law0.model, law0.u_max
         self.certifies = CERTIFIES[s.mode]
-        fixed = s.latency_fixed
-        if fixed is not None and fixed not in self.certifies:
+        if s.latency_fixed is not None and s.latency_fixed not in self.certifies:
             raise SettingsError(
                 f"command_latency={s.command_latency!r}: mode {s.mode!r} certifies command "
-                f"latency {' and '.join(map(str, self.certifies))} only (the paper's LK form is "
-                "infeasible at one sample); use mode 'realtime_augmented' (default) or "
+                f"latency {' and '.join(map(str, self.certifies))} only (the paper's LK form "
+                "is infeasible at one sample); use mode 'realtime_augmented' (default) or "
                 "'augmented', or command_latency 'auto'")
-        self.law1 = LatencyOneLaw(s, self.model) if 1 in self.certifies else None
-        self.detector = LatencyDetector(s.delay, s.scaling, self.model.u_trim)
-        self.votes = LatencyVotes(fixed)
+        self.detector = self._new_detector()
+        self.votes = LatencyVotes(s.latency_fixed)
         self.notices: list[tuple[bool, str]] = []
+        self.build_time = 0.0
         self.reset()
-        self.build_time = time.perf_counter() - t0
 
     # -- public API ---------------------------------------------------------------------
     def reset(self) -> None:
@@ -173,7 +142,7 @@ class LatencyAwareController:
                           status=int(Status.FALLBACK_UNCERTIFIED),
                           detail=f"internal error: {exc!r}")
         self._u_sent = np.array(res.u, dtype=float)
-        self.law0._u_last = self._u_sent.copy()    # a held command repeats what was sent
+        self.law0.sent(self._u_sent)               # a held command repeats what was sent
         self.detector.sent(self._u_sent)
         res = replace(res, solve_time=time.perf_counter() - t_start)
         self.counts[Status(res.status).name] += 1
@@ -185,9 +154,9 @@ class LatencyAwareController:
         if r0.status == Status.BAD_INPUT:
             return replace(r0, u=self._u_sent.copy())
         law0 = self.law0
-        clean = law0._pi_raw[0] == 0.0 and law0._pi_raw[1] == 0.0   # inside the cavity
-        msg = self.votes.add(self.detector.observe(law0._xh[0], law0._current, clean))
-        ref = law0._ref_k
+        clean = law0.pi_raw[0] == 0.0 and law0.pi_raw[1] == 0.0   # inside the cavity
+        msg = self.votes.add(self.detector.observe(law0.measurement, law0.model_k, clean))
+        ref = law0.reference
         ff_next = law0.planner.feed_forward_at(t + self.settings.Ts)
         if self._v is None:                       # k = 0: the initial output acts over [t0, t1)
             self._v = self._u_sent - ref.u_ff
@@ -197,8 +166,10 @@ class LatencyAwareController:
         elif lat == 0 or self.law1 is None:
             res = r0
         else:
-            xi = np.concatenate([_deviation(law0, ref), self._v])
-            u, status, level, detail = self.law1.command(xi, ff_next, ref.tail)
+            sel = self.law1.select(np.concatenate([law0.deviation(ref), self._v]), ref.tail)
+            u, detail = self.law1.law(ff_next, sel)
+            status = Status.CERTIFIED if sel.certified else Status.FALLBACK_INFEASIBLE
+            level = float(sel.level) if sel.certified else -1.0
             u = np.clip(u, -self.u_max, self.u_max)
             if not np.all(np.isfinite(u)):
                 u, status = np.clip(ff_next, -self.u_max, self.u_max), Status.NO_GAIN
@@ -269,8 +240,7 @@ class LatencyAwareController:
             u_sent = np.array(p["u_sent"], dtype=float).reshape(2)
             counts = {st.name: int(p["counts"][st.name]) for st in Status}
             k, warned = int(p["k"]), bool(p["warned"])
-            det = LatencyDetector(self.settings.delay, self.settings.scaling,
-                                  self.model.u_trim)
+            det = self._new_detector()
             det.set_state(p["det"])
             votes = LatencyVotes(self.settings.latency_fixed)
             votes.set_state(p["votes"])
@@ -279,3 +249,6 @@ class LatencyAwareController:
         self.law0.set_state(law0_blob)
         self.detector, self.votes, self._v, self._u_sent = det, votes, v, u_sent
         self.counts, self._k, self._warned = counts, k, warned
+
+    def _new_detector(self) -> LatencyDetector:
+        return LatencyDetector(self.settings.delay, self.settings.scaling, self.model.u_trim)

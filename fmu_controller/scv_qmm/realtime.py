@@ -33,17 +33,15 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from .certificate import TOL_PD, TOL_U, Certificate, Solution, normalised_min_eig
-from .solver import SolveOutcome, SolveRequest
 from .lmi import lmi18, lmi19, psd_sqrt
-from .realtime_table import (REGENERATE, RealtimeTableError, ShapeTable, design_mismatch,
-                             load_table, table_path)
+from .realtime_table import REGENERATE, RealtimeTableError, ShapeTable
+from .solver import SolveOutcome, SolveRequest
 
 __all__ = ["RealtimeStrategy", "RealtimeSolution", "RealtimeTableWarning", "MAX_TRIES",
            "BACKOFF", "GAMMA_FLOOR"]
@@ -131,27 +129,16 @@ class RealtimeStrategy:
 
     # -- construction ---------------------------------------------------------------------
     @classmethod
-    def from_settings(cls, s, vertices: list[tuple]) -> "RealtimeStrategy":
-        """Load the shipped table of ``s.polytope``; recompute a small one if it does not fit.
+    def from_table(cls, s, vertices: list[tuple], table: ShapeTable) -> "RealtimeStrategy":
+        """Build from a :class:`~scv_qmm.settings.ControllerSettings`, the vertex models and a
+        shape table (:func:`scv_qmm.factory.solver_for` picks the table: the shipped one, or
+        one designed at construction when it does not fit the settings).
 
         Raises
         ------
         RealtimeTableError
-            The shipped table is missing, unreadable or of another version.
+            No shape of the table passes its certificate.
         """
-        path = table_path(s.polytope)
-        table = load_table(path)
-        diff = design_mismatch(table, s, vertices)
-        if diff:
-            from .realtime_design import quick_table  # needs the exact solver (cvxpy)
-            warnings.warn(RealtimeTableWarning(
-                f"realtime: the shipped table {path.name} was built for other settings "
-                f"({'; '.join(diff)}); computing a {min(16, len(table.seeds))}-shape table "
-                f"from its seeds at construction (about 1 s, certified, gamma not within the "
-                f"shipped table's 2 %); ship a table for these settings with `{REGENERATE} "
-                f"--polytope {s.polytope} --set NAME=VALUE ...` and rebuild the FMUs"),
-                stacklevel=3)
-            table = quick_table(s, vertices, table.seeds)
         st = cls(table, vertices, s.Q1, s.Rw, s.delay, s.cert_tol, s.scaling)
         if st.n_shapes == 0:
             raise RealtimeTableError(f"realtime: no shape of {table.source} passes its "

@@ -40,7 +40,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path[:0] = [str(ROOT / "fmu_controller"), str(ROOT / "fmu_plant")]
 
-from scv_qmm import ControllerSettings, QMMController  # noqa: E402
+from scv_qmm import ControllerSettings, QMMController, from_settings  # noqa: E402
 from scv_qmm.solver import SolveRequest  # noqa: E402
 from scv_qmm.realtime_design import TrainingSample, make_table, select_shapes  # noqa: E402
 from scv_qmm.realtime_table import save_table, table_path  # noqa: E402
@@ -66,8 +66,8 @@ def _plant(k_Rc: float, x0):
 
 
 def _recorder(ctl: QMMController, label: str, weight: float, out: list):
-    """Wrap ``ctl._solve`` to keep every certified, non-degenerate exact solve."""
-    solve = ctl._solve
+    """Wrap ``ctl.solve`` to keep every certified, non-degenerate exact solve."""
+    solve = ctl.solve
 
     def spy(req):
         res = solve(req)
@@ -79,14 +79,14 @@ def _recorder(ctl: QMMController, label: str, weight: float, out: list):
             out.append(TrainingSample(req, pi, o.solution, f"{label} k={ctl._k}", weight))
         return res
 
-    ctl._solve = spy
+    ctl.solve = spy
 
 
 def run_scenarios(base: dict, scenarios, log=print) -> list[TrainingSample]:
     samples: list[TrainingSample] = []
     for label, over, k_Rc, x0, z, T, w in scenarios:
         t0 = time.perf_counter()
-        ctl = QMMController(ControllerSettings(**{**base, **over, "mode": "exact"}))
+        ctl = from_settings(ControllerSettings(**{**base, **over, "mode": "exact"}))
         _recorder(ctl, label, w, samples)
         plant = _plant(k_Rc, x0)
         n0, fails = len(samples), 0
@@ -102,7 +102,7 @@ def run_scenarios(base: dict, scenarios, log=print) -> list[TrainingSample]:
 def random_samples(base: dict, n: int, seed: int, log=print) -> list[TrainingSample]:
     """Exact solves at random small states, histories, scheduling and input offsets."""
     rng = np.random.default_rng(seed)
-    ctl = QMMController(ControllerSettings(**{**base, "mode": "exact"}))
+    ctl = from_settings(ControllerSettings(**{**base, "mode": "exact"}))
     Dx = np.asarray(ctl.settings.scaling, dtype=float)
     lo_box, hi_box = ctl.polytope.vertices.min(axis=0), ctl.polytope.vertices.max(axis=0)
     out: list[TrainingSample] = []
@@ -124,7 +124,7 @@ def random_samples(base: dict, n: int, seed: int, log=print) -> list[TrainingSam
         u_ff = ctl.model.u_trim + uff
         um = ctl.u_max
         req = SolveRequest(xs, cur, -um - u_ff, um - u_ff, np.maximum(um - np.abs(u_ff), 0))
-        o, cert = ctl._solve(req)
+        o, cert = ctl.solve(req)
         if cert is not None and cert.ok and o.solution.gamma > 0 and \
                 not o.solver_status.startswith("below"):
             w = 20.0 if tried == 1 else 0.25
@@ -177,9 +177,9 @@ def main(argv: list[str] | None = None) -> int:
                                              for a, b, c, d, e, f, g in SCENARIOS[:2]]
     samples = run_scenarios(base, scen)
     samples += random_samples(base, args.random if not args.quick else 20, args.seed)
-    ctl = QMMController(ControllerSettings(**base, mode="exact"))
+    ctl = from_settings(ControllerSettings(**base, mode="exact"))
     print(f"selecting from {len(samples)} certified exact solutions")
-    chosen, stats = select_shapes(samples, ctl.strategy.Nb, ctl.vertices, ctl.settings,
+    chosen, stats = select_shapes(samples, ctl.solver.Nb, ctl.vertices, ctl.settings,
                                   args.shapes)
     dt = time.perf_counter() - t0
     prov = {"command": "fmu_controller/tools/make_realtime_table.py " + " ".join(
@@ -190,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
             "runtime_s": round(dt, 1), "training": stats,
             "scenarios": [s[0] for s in scen], "random": args.random, "seed": args.seed}
     path = args.out or table_path(args.polytope)
-    table = make_table(samples, chosen, ctl.strategy.Nb, ctl.vertices, ctl.settings, prov,
+    table = make_table(samples, chosen, ctl.solver.Nb, ctl.vertices, ctl.settings, prov,
                        str(path))
     save_table(path, table)
     print(f"wrote {len(chosen)} shapes to {path} in {dt:.0f} s: {stats}")

@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from scv_qmm import ControllerSettings, QMMController, SettingsError, Status, StepResult
+from scv_qmm import ControllerSettings, QMMController, from_settings, SettingsError, Status, StepResult
 from scv_qmm.reference import QuinticPlanner, govern
 
 TS = 0.008
@@ -15,7 +15,7 @@ U20 = np.deg2rad(20.0)
 
 @pytest.fixture(scope="module")
 def ctl() -> QMMController:
-    return QMMController(ControllerSettings())
+    return from_settings(ControllerSettings())
 
 
 @pytest.mark.parametrize("kw, field", [
@@ -38,7 +38,7 @@ def test_nonsense_settings_are_named(kw, field):
     probs = s.problems()
     assert probs and any(p.startswith(field + ":") for p in probs), probs
     with pytest.raises(SettingsError, match=field):
-        QMMController(s)
+        from_settings(s)
 
 
 def test_all_problems_reported_together():
@@ -93,12 +93,12 @@ def test_bad_input_holds_the_last_command(ctl):
 
 
 def test_step_never_raises_even_if_the_solver_does(monkeypatch):
-    c = QMMController(ControllerSettings(mode="realtime", reference="raw", initial_gain=False))
+    c = from_settings(ControllerSettings(mode="realtime", reference="raw", initial_gain=False))
 
     def boom(*a, **k):
         raise RuntimeError("solver exploded")
 
-    monkeypatch.setattr(c.strategy, "solve", boom)
+    monkeypatch.setattr(c.solver, "solve", boom)
     r = c.step(0.0, (-1e-3, 0.0, 0.0, 0.0), 0.0)
     assert r.status == Status.FALLBACK_UNCERTIFIED and _bounded(r)
     assert "solver exploded" in r.detail
@@ -120,7 +120,7 @@ def test_result_is_frozen_and_complete(ctl):
 
 
 def test_scheduling_input_uses_and_clips_pi():
-    c = QMMController(ControllerSettings(mode="realtime", scheduling="input", reference="raw"))
+    c = from_settings(ControllerSettings(mode="realtime", scheduling="input", reference="raw"))
     r = c.step(0.0, (-1e-3, 0.0, 0.0, 0.0), 0.0, pi=(2000.0, -5.0))
     assert r.pi == (865.625, 0.0)
     assert c.step(TS, (-1e-3, 0.0, 0.0, 0.0), 0.0, pi=None).status == Status.BAD_INPUT
@@ -128,7 +128,7 @@ def test_scheduling_input_uses_and_clips_pi():
 
 
 def test_measured_scheduling_sees_planing():
-    c = QMMController(ControllerSettings(mode="realtime", reference="raw"))
+    c = from_settings(ControllerSettings(mode="realtime", reference="raw"))
     c.step(0.0, (0.0, 0.0, 0.0, 0.0), 0.0)
     for k in range(1, 3):
         c.step(k * TS, (0.0, 0.0, 0.0, 0.0), 0.0)
@@ -138,17 +138,17 @@ def test_measured_scheduling_sees_planing():
 
 
 def test_raw_step_is_infeasible_at_k0_and_falls_back_to_trim_without_gain():
-    c = QMMController(ControllerSettings(mode="realtime", reference="raw", initial_gain=False))
+    c = from_settings(ControllerSettings(mode="realtime", reference="raw", initial_gain=False))
     r = c.step(0.0, (0.0, 0.0, 0.0, 0.0), 1.0)
     assert r.status == Status.NO_GAIN
     np.testing.assert_allclose(r.u, c.model.u_trim)
-    trim_fb = QMMController(ControllerSettings(mode="realtime", reference="raw", fallback="trim",
+    trim_fb = from_settings(ControllerSettings(mode="realtime", reference="raw", fallback="trim",
                                                initial_gain=False))
     assert trim_fb.step(0.0, (0.0, 0.0, 0.0, 0.0), 1.0).status in (1, 2)
 
 
 def test_raw_step_with_initial_gain_uses_saturated_feedback():
-    c = QMMController(ControllerSettings(mode="realtime", reference="raw"))  # initial_gain=True
+    c = from_settings(ControllerSettings(mode="realtime", reference="raw"))  # initial_gain=True
     assert c._F is not None
     r = c.step(0.0, (0.0, 0.0, 0.0, 0.0), 1.0)
     assert r.status in (Status.FALLBACK_INFEASIBLE, Status.FALLBACK_UNCERTIFIED)
@@ -161,14 +161,14 @@ def _replay(c: QMMController, xs, k0: int):
 
 @pytest.mark.parametrize("mode", ["realtime", "exact"])
 def test_state_round_trip_is_bit_exact(mode):
-    ctl = QMMController(ControllerSettings(mode=mode))
+    ctl = from_settings(ControllerSettings(mode=mode))
     rng = np.random.default_rng(1)
     for k in range(5):
         ctl.step(k * TS, (0.0, 0.0, 0.0, 0.0), 1.0)
     blob = ctl.get_state()
     xs = [rng.normal(size=4) * [1e-4, 1e-3, 1e-5, 1e-4] for _ in range(3)]
     first = _replay(ctl, xs, 5)
-    other = QMMController(ControllerSettings(mode=mode))
+    other = from_settings(ControllerSettings(mode=mode))
     other.set_state(blob)
     second = _replay(other, xs, 5)
     for a, b in zip(first, second):
@@ -196,7 +196,7 @@ def test_garbage_state_is_rejected(ctl, blob, match):
 
 
 def test_state_from_other_settings_or_tampered_is_rejected(ctl):
-    blob = QMMController(ControllerSettings(Tm=0.8)).get_state()
+    blob = from_settings(ControllerSettings(Tm=0.8)).get_state()
     with pytest.raises(SettingsError, match="different ControllerSettings"):
         ctl.set_state(blob)
     good = ctl.get_state()
@@ -206,7 +206,7 @@ def test_state_from_other_settings_or_tampered_is_rejected(ctl):
 
 
 def test_quintic_planner_profile():
-    c = QMMController(ControllerSettings())
+    c = from_settings(ControllerSettings())
     p = QuinticPlanner(c.model, c.u_max, 1.0)
     r0, rm, r1 = p.sample(0.0, 1.0, 0.0), p.sample(0.5, 1.0, 0.0), p.sample(1.0, 1.0, 0.0)
     assert (r0.z, r1.z) == (0.0, 1.0) and rm.z == pytest.approx(0.5)
@@ -237,7 +237,7 @@ def test_a_delay_beyond_the_documented_bound_is_refused_before_any_allocation(kw
     assert any(p.startswith("Ts:") and f"more than {MAX_DELAY_SAMPLES} samples" in p
                for p in probs), probs
     with pytest.raises(SettingsError, match="Ts"):
-        QMMController(ControllerSettings(**kw))
+        from_settings(ControllerSettings(**kw))
 
 
 def test_delay_bound_boundary_both_ways():
@@ -251,7 +251,7 @@ def test_delay_bound_boundary_both_ways():
 
 def test_references_and_measurements_beyond_the_model_are_bad_input():
     from scv_qmm.controller import X_MAX, Z_REF_MAX
-    c = QMMController(ControllerSettings())
+    c = from_settings(ControllerSettings())
     r = c.step(0.0, (0.0, 0.0, 0.0, 0.0), 2 * Z_REF_MAX)
     assert r.status == Status.BAD_INPUT and "beyond" in r.detail
     assert np.all(np.isfinite(r.u)) and np.isfinite(r.z_ref_applied)

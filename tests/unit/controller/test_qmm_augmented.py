@@ -19,9 +19,8 @@ import pytest
 from qmm_harness import closed_loop, make_plant
 from qmm_harness import worst_set_lmi as _worst_lmi
 from support import load_tool
-from scv_qmm import ControllerSettings, QMMController, SettingsError, Status
+from scv_qmm import ControllerSettings, from_settings, SettingsError, Status
 from scv_qmm import augmented as aug
-from scv_qmm.augmented_controller import AugmentedController, ExactAugmentedController
 from scv_qmm.model import DesignModel
 from scv_qmm.polytope import Polytope
 
@@ -110,7 +109,7 @@ def _member(des, level: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _run(polytope: str, k_Rc: float, x0, z_ref: float, T: float):
-    ctl = QMMController(ControllerSettings(mode="augmented", reference="raw", polytope=polytope))
+    ctl = from_settings(ControllerSettings(mode="augmented", reference="raw", polytope=polytope))
     run = closed_loop(ctl, make_plant(k_Rc, x0), z_ref, T)
     return ctl, run.x, run.u, run.aug_level, run.status, run.contact
 
@@ -125,7 +124,7 @@ CASES = [(k, x0, z) for x0, z in (((0, 0, 0, 0), 1.0), ((0, 1.0, 0, 0), 0.0))
 def test_selected_set_contains_the_state_at_every_sample(polytope, k_Rc, x0, z_ref):
     """Raw 1 m step / w0 = 1 m/s: certified at every sample by a member that holds xi."""
     ctl, X, U, lev, st, con = _run(polytope, k_Rc, x0, z_ref, T=3.0)
-    des = ctl.design
+    des = ctl.backup.design
     N = des.Q.shape[0]
     assert np.all(st == Status.CERTIFIED), np.unique(st, return_counts=True)
     assert np.all((lev >= 0) & (lev <= N - 1))
@@ -148,15 +147,15 @@ def test_selected_set_contains_the_state_at_every_sample(polytope, k_Rc, x0, z_r
 
 @pytest.mark.parametrize("fallback", ["last_gain", "trim"])
 def test_state_outside_all_sets_takes_the_documented_fallback(fallback):
-    ctl = QMMController(ControllerSettings(mode="augmented", reference="raw", fallback=fallback))
-    assert isinstance(ctl, AugmentedController)
+    ctl = from_settings(ControllerSettings(mode="augmented", reference="raw", fallback=fallback))
+    assert ctl.solver is None and ctl.backup is not None
     r = ctl.step(0.0, [0.0, 0.0, 0.0, 0.0], 10.0)          # 10 m depth error at rest
     assert r.status == Status.FALLBACK_INFEASIBLE and r.used_fallback
     assert r.aug_level == -1.0 and "outside the augmented sets" in r.detail
     xi = np.tile([-10.0, 0.0, 0.0, 0.0], 4)
-    assert xi @ ctl.design.P[0] @ xi > 1.0                   # really outside the outermost set
+    assert xi @ ctl.backup.design.P[0] @ xi > 1.0                   # really outside the outermost set
     u_trim, u_max = ctl.model.u_trim, ctl.u_max
-    want = u_trim + ctl.design.F[0] @ xi if fallback == "last_gain" else u_trim
+    want = u_trim + ctl.backup.design.F[0] @ xi if fallback == "last_gain" else u_trim
     np.testing.assert_allclose(r.u, np.clip(want, -u_max, u_max), atol=1e-12)
     # back inside once the delayed samples (part of xi) are inside too: certified again
     later = [ctl.step(k * TS, [9.9, 0.0, 0.0, 0.0], 10.0) for k in range(1, 5)]
@@ -178,13 +177,13 @@ def _contracts(des, xi, u_dev, level) -> bool:
 
 def test_exact_augmented_uses_the_sets_when_the_lk_step_fails():
     """Raw 1 m step: the LK problem is infeasible, the augmented set certifies the sample."""
-    ctl = QMMController(ControllerSettings(mode="exact_augmented", reference="raw"))
-    assert isinstance(ctl, ExactAugmentedController)
+    ctl = from_settings(ControllerSettings(mode="exact_augmented", reference="raw"))
+    assert ctl.solver is not None and ctl.backup is not None
     r = ctl.step(0.0, [0.0, 0.0, 0.0, 0.0], 1.0)
     assert r.status == Status.CERTIFIED and r.aug_level >= 0 and "LK:" in r.detail
     assert r.gamma == 0.0                                    # LK command not applied
     xi = np.tile([-1.0, 0.0, 0.0, 0.0], 4)
-    Q, Y = _member(ctl.design, r.aug_level)
+    Q, Y = _member(ctl.backup.design, r.aug_level)
     np.testing.assert_allclose(r.u, ctl.model.u_trim + Y @ np.linalg.solve(Q, xi), atol=1e-9)
     far = ctl.step(TS, [-9.0, 0.0, 0.0, 0.0], 1.0)          # outside: LK fallback status kept
     assert far.status in (Status.FALLBACK_INFEASIBLE, Status.FALLBACK_UNCERTIFIED)
@@ -194,7 +193,7 @@ def test_exact_augmented_uses_the_sets_when_the_lk_step_fails():
 @pytest.mark.slow
 def test_exact_augmented_closed_loop_contracts_at_every_sample():
     """Raw 1 m step, 0.6 s: every command (LK or augmented) contracts the selected member."""
-    ctl = QMMController(ControllerSettings(mode="exact_augmented", reference="raw"))
+    ctl = from_settings(ControllerSettings(mode="exact_augmented", reference="raw"))
     plant = scv_plant.PlantSimulator(scv_plant.VehicleParams(), x0=(0, 0, 0, 0), dt=0.0005)
     xs = []
     for k in range(75):
@@ -202,33 +201,33 @@ def test_exact_augmented_closed_loop_contracts_at_every_sample():
         r = ctl.step(k * TS, xs[0], 1.0)
         assert r.status == Status.CERTIFIED and r.aug_level >= 0, (k, r.detail)
         xi = np.concatenate([xs[min(i, len(xs) - 1)] - [1.0, 0, 0, 0] for i in range(4)])
-        assert _contracts(ctl.design, xi, r.u - ctl.model.u_trim, r.aug_level), k
+        assert _contracts(ctl.backup.design, xi, r.u - ctl.model.u_trim, r.aug_level), k
         plant.step(u=(float(r.u[0]), float(r.u[1])), h=TS)
     assert plant.x[0] > 0.3                                  # moving to the new depth
 
 
 def test_exact_augmented_keeps_a_contracting_lk_step():
     """Near the reference the LK step is feasible and contracts the member: it is applied."""
-    ctl = QMMController(ControllerSettings(mode="exact_augmented", reference="raw"))
+    ctl = from_settings(ControllerSettings(mode="exact_augmented", reference="raw"))
     r = ctl.step(0.0, [1.0 - 1e-3, 0.0, 0.0, 0.0], 1.0)    # 1 mm: LK certified
     xi = np.tile([-1e-3, 0.0, 0.0, 0.0], 4)
     assert r.status == Status.CERTIFIED and r.aug_level >= 0
     assert r.gamma > 0 and "contracts augmented level" in r.detail    # the LK command
     u_dev = r.u - ctl.model.u_trim
-    assert _contracts(ctl.design, xi, u_dev, r.aug_level)
+    assert _contracts(ctl.backup.design, xi, u_dev, r.aug_level)
     # the check itself can fail: the opposite command expands the set
-    assert not _contracts(ctl.design, xi, -50 * u_dev - 1e-2, r.aug_level)
+    assert not _contracts(ctl.backup.design, xi, -50 * u_dev - 1e-2, r.aug_level)
 
 
 def test_exact_augmented_replaces_a_non_contracting_lk_step(monkeypatch):
     """A certified LK command that does not contract the member is replaced by the set's law."""
-    ctl = QMMController(ControllerSettings(mode="exact_augmented", reference="raw"))
-    monkeypatch.setattr(ctl.sets, "contracts", lambda *a, **k: False)
+    ctl = from_settings(ControllerSettings(mode="exact_augmented", reference="raw"))
+    monkeypatch.setattr(ctl.backup.sets, "contracts", lambda *a, **k: False)
     r = ctl.step(0.0, [1.0 - 1e-3, 0.0, 0.0, 0.0], 1.0)
     xi = np.tile([-1e-3, 0.0, 0.0, 0.0], 4)
     assert r.status == Status.CERTIFIED and r.aug_level >= 0 and r.gamma == 0.0
     assert "does not contract" in r.detail
-    Q, Y = _member(ctl.design, r.aug_level)
+    Q, Y = _member(ctl.backup.design, r.aug_level)
     np.testing.assert_allclose(r.u - ctl.model.u_trim, Y @ np.linalg.solve(Q, xi), atol=1e-12)
 
 
@@ -257,7 +256,7 @@ def test_missing_design_file_is_a_clear_error(data_dir):
     (data_dir / "augmented_box.npz").unlink()
     with pytest.raises(SettingsError, match=r"no stored augmented design for polytope 'box'"
                                             r".*design_augmented\.py --polytope box"):
-        QMMController(ControllerSettings(mode="augmented", polytope="box"))
+        from_settings(ControllerSettings(mode="augmented", polytope="box"))
 
 
 @pytest.mark.parametrize("content", [b"", b"not a design file" * 10, "truncated"])
@@ -268,32 +267,32 @@ def test_corrupt_design_file_is_a_clear_error(data_dir, content):
     path.write_bytes(content)
     with pytest.raises(SettingsError, match=r"unusable design file augmented_box\.npz.*"
                                             r"regenerate it"):
-        QMMController(ControllerSettings(mode="augmented", polytope="box"))
+        from_settings(ControllerSettings(mode="augmented", polytope="box"))
 
 
 def test_wrong_version_is_a_clear_error(data_dir):
     _rewrite(data_dir / "augmented_box.npz", meta={"version": aug.VERSION + 1})
     with pytest.raises(SettingsError, match=rf"version {aug.VERSION + 1}, expected "
                                             rf"'scv_qmm.augmented' version {aug.VERSION}"):
-        QMMController(ControllerSettings(mode="augmented", polytope="box"))
+        from_settings(ControllerSettings(mode="augmented", polytope="box"))
 
 
 def test_design_for_other_settings_is_refused():
     with pytest.raises(SettingsError, match=r"made for other settings: V \(design 75.0, "
                                             r"settings 80.0\)"):
-        QMMController(ControllerSettings(mode="augmented", V=80.0))
+        from_settings(ControllerSettings(mode="augmented", V=80.0))
 
 
 def test_tampered_set_fails_the_load_check(data_dir):
     _rewrite(data_dir / "augmented_box.npz", F=lambda F: 3.0 * F)
     with pytest.raises(SettingsError, match=r"stored set 0 of augmented_box\.npz fails its "
                                             r"eigenvalue check"):
-        QMMController(ControllerSettings(mode="augmented", polytope="box"))
+        from_settings(ControllerSettings(mode="augmented", polytope="box"))
 
 
 def test_state_round_trip_replays_bit_exactly():
     """get_state, continue; set_state (same and fresh instance), replay: identical outputs."""
-    ctl = QMMController(ControllerSettings(mode="augmented", reference="raw"))
+    ctl = from_settings(ControllerSettings(mode="augmented", reference="raw"))
     plant = scv_plant.PlantSimulator(scv_plant.VehicleParams(), x0=(0, 0.5, 0, 0), dt=0.0005)
     for k in range(40):
         r = ctl.step(k * TS, plant.x, 1.0)
@@ -303,7 +302,7 @@ def test_state_round_trip_replays_bit_exactly():
         xs.append(np.array(plant.x))
         first.append(ctl.step(k * TS, xs[-1], 1.0))
         plant.step(u=(float(first[-1].u[0]), float(first[-1].u[1])), h=TS)
-    fresh = QMMController(ControllerSettings(mode="augmented", reference="raw"))
+    fresh = from_settings(ControllerSettings(mode="augmented", reference="raw"))
     for target in (ctl, fresh):
         target.set_state(blob)
         replay = [target.step((40 + i) * TS, x, 1.0) for i, x in enumerate(xs)]
@@ -373,15 +372,15 @@ def test_design_of_one_set_passes_the_independent_check():
 
 
 def _loop(mode: str, x0, z_ref: float, T: float, k_Rc: float = 1.0):
-    ctl = QMMController(ControllerSettings(mode=mode))          # default quintic reference
+    ctl = from_settings(ControllerSettings(mode=mode))          # default quintic reference
     run = closed_loop(ctl, make_plant(k_Rc, x0), z_ref, T, z_limit=5.0)
     return ctl, run.x, run.results
 
 
 def test_realtime_augmented_is_the_realtime_step_backed_by_the_sets():
-    ctl = QMMController(ControllerSettings(mode="realtime_augmented"))
-    assert isinstance(ctl, ExactAugmentedController)
-    assert ctl.strategy.name == "realtime"                   # no cvxpy solve online
+    ctl = from_settings(ControllerSettings(mode="realtime_augmented"))
+    assert ctl.solver is not None and ctl.backup is not None
+    assert ctl.solver.name == "realtime"                   # no cvxpy solve online
 
 
 @pytest.mark.slow

@@ -5,7 +5,7 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from scv_qmm import ControllerSettings, QMMController, Status
+from scv_qmm import ControllerSettings, QMMController, from_settings, Status
 from scv_qmm.certificate import Solution, certify, lk_decrease_matrix, normalised_min_eig
 from scv_qmm.solver import SolveRequest
 from scv_qmm.lmi import lmi17, lmi18, lmi19
@@ -16,7 +16,7 @@ TOL = 1e-6
 @pytest.fixture(scope="module")
 def ctl() -> QMMController:
     # the exact mode: these tests are about the online LMI problem and its solutions
-    return QMMController(ControllerSettings(mode="exact"))
+    return from_settings(ControllerSettings(mode="exact"))
 
 
 def _request(ctl: QMMController, x: np.ndarray, pi=(0.0, 0.0)) -> SolveRequest:
@@ -26,7 +26,7 @@ def _request(ctl: QMMController, x: np.ndarray, pi=(0.0, 0.0)) -> SolveRequest:
 
 
 def _solve(ctl, req):
-    out, cert = ctl._solve(req)
+    out, cert = ctl.solve(req)
     assert out.kind == "solved", out.solver_status
     return out.solution, cert
 
@@ -42,12 +42,12 @@ SMALL_STATES = [
 
 
 def test_problem_is_dpp_and_built_once(ctl):
-    prob = ctl.strategy.sp.problem
+    prob = ctl.solver.sp.problem
     assert prob.is_dcp(dpp=True)
     ctl.reset()
     ctl.step(0.0, (0.0, 0.0, 0.0, 0.0), 0.0)
     ctl.step(0.008, (-1e-3, 0.0, 0.0, 0.0), 0.0)
-    assert ctl.strategy.sp.problem is prob
+    assert ctl.solver.sp.problem is prob
     assert all(isinstance(c, (cp.constraints.PSD, cp.constraints.Inequality))
                for c in prob.constraints)
 
@@ -57,7 +57,7 @@ def test_every_rebuilt_lmi_holds(ctl, x):
     req = _request(ctl, x)
     sol, cert = _solve(ctl, req)
     assert cert.ok, cert.reason
-    st = ctl.strategy
+    st = ctl.solver
     # rebuilt here independently of certify(): original coordinates, symmetrised
     mats = [lmi17(sol.gamma, sol.u, sol.Q, sol.W, req.xs, *req.current, st.Q1h, st.Rh, st.Nb),
             lmi19(sol.X, sol.Y, sol.Q)]
@@ -76,7 +76,7 @@ def test_lyapunov_krasovskii_decrease_with_cost_terms(ctl, x):
     assert cert.ok
     Q1, R = ctl.settings.Q1, ctl.settings.Rw
     for Phi, Gd, G in ctl.vertices:
-        D = lk_decrease_matrix(sol, Phi, Gd, G, Q1, R, ctl.strategy.Nb)
+        D = lk_decrease_matrix(sol, Phi, Gd, G, Q1, R, ctl.solver.Nb)
         # negative semidefinite (diagonally normalised, i.e. relative per coordinate)
         assert normalised_min_eig(-D) >= -1e-6
 
@@ -84,7 +84,7 @@ def test_lyapunov_krasovskii_decrease_with_cost_terms(ctl, x):
 def test_normalisation_is_exact(ctl):
     """The same sample solved with different normalisations s gives the same solution."""
     req = _request(ctl, np.array([-1e-3, 0.0, 0.0, 0.0]))
-    sols = [ctl.strategy._solve_at(req, s).solution for s in (0.45, 0.2, 1.0, 3.0)]
+    sols = [ctl.solver._solve_at(req, s).solution for s in (0.45, 0.2, 1.0, 3.0)]
     for sol in sols[1:]:
         assert sol.gamma == pytest.approx(sols[0].gamma, rel=2e-6)
         np.testing.assert_allclose(sol.u, sols[0].u, rtol=1e-4)
@@ -104,9 +104,9 @@ def test_boundary_both_ways(ctl):
     inside = _request(ctl, np.array([-3e-3, 0.0, 0.0, 0.0]))
     sol, cert = _solve(ctl, inside)
     assert cert.ok
-    out, cert = ctl._solve(_request(ctl, np.array([-1.0, 0.0, 0.0, 0.0])))
+    out, cert = ctl.solve(_request(ctl, np.array([-1.0, 0.0, 0.0, 0.0])))
     assert cert is None or not cert.ok
-    raw = QMMController(ControllerSettings(reference="raw", mode="exact"))
+    raw = from_settings(ControllerSettings(reference="raw", mode="exact"))
     r = raw.step(0.0, (0.0, 0.0, 0.0, 0.0), 1.0)
     assert r.status in (Status.FALLBACK_INFEASIBLE, Status.FALLBACK_UNCERTIFIED, Status.NO_GAIN)
     assert r.status != Status.CERTIFIED
@@ -117,7 +117,7 @@ def test_boundary_both_ways(ctl):
 def test_certificate_rejects_a_perturbed_solution(ctl):
     req = _request(ctl, np.array([-1e-3, 0.0, 0.0, 0.0]))
     sol, cert = _solve(ctl, req)
-    st = ctl.strategy
+    st = ctl.solver
     args = (req.xs, req.current, ctl.vertices, st.Q1h, st.Rh, st.Nb, req.u_lo, req.u_hi,
             req.tail, TOL)
     assert certify(sol, *args).ok
@@ -134,9 +134,9 @@ def test_bounded_w_variant_step_follows_its_solve_outcome():
     with Clarabel 0.11 it ends in NumericalError at small errors. The controller's step on the
     same data (raw reference: a real 1 mm error, no zero-deviation shortcut) is certified
     exactly when the solve is, else it is the documented bounded fallback."""
-    ctl = QMMController(ControllerSettings(delay_weight="bounded", mode="exact",
+    ctl = from_settings(ControllerSettings(delay_weight="bounded", mode="exact",
                                            reference="raw"))
-    out, cert = ctl._solve(_request(ctl, np.array([-1e-3, 0.0, 0.0, 0.0])))
+    out, cert = ctl.solve(_request(ctl, np.array([-1e-3, 0.0, 0.0, 0.0])))
     r = ctl.step(0.0, (-1e-3, 0.0, 0.0, 0.0), 0.0)
     if out.kind == "solved":
         assert cert is not None and cert.ok, cert and cert.reason

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from qmm_harness import LPVDelayPlant, closed_loop, make_plant
-from scv_qmm import ControllerSettings, QMMController, Status
+from scv_qmm import ControllerSettings, from_settings, Status
 
 U20 = np.deg2rad(20.0)
 
@@ -15,7 +15,7 @@ U20 = np.deg2rad(20.0)
 @pytest.mark.parametrize("k_Rc", [1.0, 0.8, 1.2])
 def test_default_configuration_runs_the_paper_step(k_Rc, mode):
     """1 m depth step from rest: settles within 2 %, no fallback, no planing, |delta| <= 20."""
-    ctl = QMMController(ControllerSettings() if mode == "realtime_augmented"
+    ctl = from_settings(ControllerSettings() if mode == "realtime_augmented"
                         else ControllerSettings(mode=mode))
     assert ctl.settings.mode == mode
     run = closed_loop(ctl, make_plant(k_Rc), z_target=1.0, T=2.5)
@@ -32,7 +32,7 @@ def test_default_configuration_runs_the_paper_step(k_Rc, mode):
 
 def test_linear_stand_in_short_transient():
     """Fast check on the LPV delay stand-in: the first 0.4 s of the step is certified."""
-    ctl = QMMController(ControllerSettings())
+    ctl = from_settings(ControllerSettings())
     run = closed_loop(ctl, LPVDelayPlant(1.0), z_target=1.0, T=0.4)
     assert np.all(run.status == Status.CERTIFIED)
     assert 0.2 < run.x[-1, 0] < 0.45        # quintic: z_r(0.4) = 0.317
@@ -42,7 +42,7 @@ def test_linear_stand_in_short_transient():
 @pytest.mark.slow
 def test_raw_paper_setup_without_gain_holds_trim():
     """Raw 1 m step: infeasible from k = 0, no certified gain ever -> trim, stays at z = 0."""
-    ctl = QMMController(ControllerSettings(mode="realtime", reference="raw", initial_gain=False))
+    ctl = from_settings(ControllerSettings(mode="realtime", reference="raw", initial_gain=False))
     run = closed_loop(ctl, make_plant(1.0), z_target=1.0, T=0.4)
     assert np.all(run.status == Status.NO_GAIN)
     assert np.abs(run.x[:, 0]).max() < 1e-9
@@ -52,7 +52,7 @@ def test_raw_paper_setup_without_gain_holds_trim():
 @pytest.mark.slow
 def test_raw_paper_setup_with_last_gain_fallback_diverges():
     """Raw 1 m step with an initial certified gain: saturated fallback, violent planing."""
-    ctl = QMMController(ControllerSettings(mode="realtime", reference="raw"))  # initial_gain
+    ctl = from_settings(ControllerSettings(mode="realtime", reference="raw"))  # initial_gain
     run = closed_loop(ctl, make_plant(1.0), z_target=1.0, T=3.0)
     assert np.all(run.status != Status.CERTIFIED)
     assert np.all(np.isfinite(run.u)) and np.all(np.abs(run.u) <= U20 + 1e-12)
@@ -62,7 +62,7 @@ def test_raw_paper_setup_with_last_gain_fallback_diverges():
 
 @pytest.mark.slow
 def test_rate_limited_reference_is_certified():
-    ctl = QMMController(ControllerSettings(reference="rate_limit", rate=0.1))
+    ctl = from_settings(ControllerSettings(reference="rate_limit", rate=0.1))
     run = closed_loop(ctl, make_plant(1.0), z_target=1.0, T=0.8)
     assert np.all(run.status == Status.CERTIFIED)
     np.testing.assert_allclose(run.z_applied[-1], 0.1 * 0.8, atol=1e-3)
@@ -71,7 +71,7 @@ def test_rate_limited_reference_is_certified():
 
 @pytest.mark.slow
 def test_reference_governor_moves_only_as_far_as_certified():
-    ctl = QMMController(ControllerSettings(reference="governor", governor_iters=6))
+    ctl = from_settings(ControllerSettings(reference="governor", governor_iters=6))
     run = closed_loop(ctl, make_plant(1.0), z_target=1.0, T=0.16)
     assert np.all(run.status == Status.CERTIFIED)
     assert np.all(np.diff(run.z_applied) >= 0) and 0.0 < run.z_applied[-1] < 1.0
@@ -81,7 +81,7 @@ def test_reference_governor_moves_only_as_far_as_certified():
 def test_disturbance_outside_the_certified_set_recovers_with_the_fallback():
     """w0 = 1 m/s (certified radius about 0.4 m/s): saturated last-gain fallback, brief
     planing, then certified again and back at the set point (evidence, not a guarantee)."""
-    ctl = QMMController(ControllerSettings(mode="realtime"))
+    ctl = from_settings(ControllerSettings(mode="realtime"))
     run = closed_loop(ctl, make_plant(1.0, x0=(0.0, 1.0, 0.0, 0.0)), z_target=0.0, T=1.0)
     assert np.any(run.status != Status.CERTIFIED)
     assert np.all(run.status[-50:] == Status.CERTIFIED)

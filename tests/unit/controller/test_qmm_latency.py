@@ -14,10 +14,11 @@ import pytest
 
 from qmm_harness import closed_loop, make_plant
 from qmm_harness import worst_set_lmi as _worst
-from scv_qmm import ControllerSettings, QMMController, SettingsError, Status
+from scv_qmm import ControllerSettings, from_settings, SettingsError, Status
 from scv_qmm import augmented as aug
 from scv_qmm.latency import LatencyDetector, LatencyVotes
-from scv_qmm.latency_controller import CERTIFIES, LatencyAwareController, make_controller
+from scv_qmm.factory import make_controller
+from scv_qmm.latency_controller import CERTIFIES, LatencyAwareController
 from scv_qmm.model import DesignModel
 from scv_qmm.polytope import Polytope
 
@@ -186,7 +187,7 @@ def test_latency1_member_contains_xi_recomputed_from_the_plant(des):
     the member the controller reports, and the next command is u_ff(t+T) + F xi."""
     ctl, run = _loop(1, T=1.5)
     law0 = ctl.law0
-    planner = type(law0.planner)(*law0._planner_args())
+    planner = law0.new_planner()
     refs = [planner.sample(k * TS, 1.0, run.x[0, 0]) for k in range(run.t.size)]
     ff = [planner.feed_forward_at((k + 1) * TS) for k in range(run.t.size)]
     sets = aug.NestedSets(des)
@@ -205,8 +206,8 @@ def test_latency1_member_contains_xi_recomputed_from_the_plant(des):
 def test_command_latency_zero_reproduces_the_plain_mode_bit_for_bit():
     """Gauss-Seidel, command_latency 0: the commands of the mode alone, and on the paper's step
     those of the previous default (realtime) too."""
-    ref = closed_loop(QMMController(ControllerSettings()), make_plant(1.0), 1.0, 1.0)
-    old = closed_loop(QMMController(ControllerSettings(mode="realtime")), make_plant(1.0), 1.0, 1.0)
+    ref = closed_loop(from_settings(ControllerSettings()), make_plant(1.0), 1.0, 1.0)
+    old = closed_loop(from_settings(ControllerSettings(mode="realtime")), make_plant(1.0), 1.0, 1.0)
     ctl, run = _loop(0, T=1.0, command_latency="0")
     np.testing.assert_array_equal(run.u, ref.u)
     np.testing.assert_array_equal(run.status, ref.status)

@@ -14,8 +14,8 @@ import pytest
 
 from qmm_harness import TS, make_plant
 from support import load_tool
-from scv_qmm import ControllerSettings, QMMController, SettingsError, Status
-from scv_qmm import realtime as rt_mod
+from scv_qmm import ControllerSettings, QMMController, from_settings, SettingsError, Status
+from scv_qmm import factory as rt_mod
 from scv_qmm.certificate import Certificate, certify, normalised_min_eig
 from scv_qmm.solver import SolveRequest
 from scv_qmm.lmi import lmi18
@@ -34,11 +34,11 @@ TRAJ_REL = 0.02                 # trajectory bound (see _traj_dev)
 def _ctl(**kw) -> QMMController:
     with warnings.catch_warnings():
         warnings.simplefilter("error", RealtimeTableWarning)   # the shipped table must fit
-        return QMMController(ControllerSettings(**{"mode": "realtime", **kw}))
+        return from_settings(ControllerSettings(**{"mode": "realtime", **kw}))
 
 
 def _full_cert(ctl: QMMController, req: SolveRequest, sol) -> Certificate:
-    st = ctl.strategy
+    st = ctl.solver
     return certify(sol, req.xs, req.current, ctl.vertices, st.Q1h, st.Rh, st.Nb, req.u_lo,
                    req.u_hi, req.tail, ctl.settings.cert_tol)
 
@@ -46,14 +46,14 @@ def _full_cert(ctl: QMMController, req: SolveRequest, sol) -> Certificate:
 def _loop(ctl: QMMController, plant, z_target: float, T: float, hook=None) -> dict:
     """Closed loop recording, per sample, the result and every solve (request, outcome)."""
     calls: list = []
-    solve = ctl._solve
+    solve = ctl.solve
 
     def spy(req):
         out = solve(req)
         calls.append((req, *out))
         return out
 
-    ctl._solve = spy
+    ctl.solve = spy
     n = int(round(T / TS))
     X, U, res, solves = np.zeros((n, 4)), np.zeros((n, 2)), [], []
     for k in range(n):
@@ -66,7 +66,7 @@ def _loop(ctl: QMMController, plant, z_target: float, T: float, hook=None) -> di
         solves.append(list(calls))
         U[k] = r.u
         plant.step(r.u, TS)
-    ctl._solve = solve
+    ctl.solve = solve
     return {"x": X, "u": U, "res": res, "solves": solves,
             "status": np.array([r.status for r in res])}
 
@@ -94,7 +94,7 @@ def _check_every_command(ctl: QMMController, run: dict) -> int:
 @pytest.mark.parametrize("polytope", POLYTOPES)
 def test_shipped_table_fits_and_every_shape_is_certified(polytope):
     ctl = _ctl(polytope=polytope)
-    st = ctl.strategy
+    st = ctl.solver
     assert ctl.settings.mode == "realtime"
     assert ControllerSettings().mode == "realtime_augmented"   # the default: this step + sets
     assert isinstance(st, RealtimeStrategy)
@@ -173,7 +173,7 @@ def test_random_problem_data_never_seen_is_certified_or_refused(polytope):
     solved = refused = 0
     for _ in range(400):
         req = _random_request(ctl, rng)
-        out, cert = ctl._solve(req)
+        out, cert = ctl.solve(req)
         if out.kind == "solved":
             assert cert.ok and _full_cert(ctl, req, out.solution).ok
             assert np.all(out.solution.u >= req.u_lo - 1e-9)
@@ -192,13 +192,13 @@ def test_random_problem_data_coverage_against_the_exact_mode(polytope):
     2026-12-15: box 87 of 89, hull 92 of 98); where it is not, neither is the table
     (the table's sets are subsets of the exact feasible set; exact solver failures aside)."""
     rt = _ctl(polytope=polytope)
-    ex = QMMController(ControllerSettings(mode="exact", polytope=polytope))
+    ex = from_settings(ControllerSettings(mode="exact", polytope=polytope))
     rng = np.random.default_rng(20261215)
     both = ex_only = rt_only = 0
     for _ in range(120):
         req = _random_request(rt, rng)
-        o_rt, c_rt = rt._solve(req)
-        o_ex, c_ex = ex._solve(req)
+        o_rt, c_rt = rt.solve(req)
+        o_ex, c_ex = ex.solve(req)
         ok_rt, ok_ex = o_rt.kind == "solved", c_ex is not None and c_ex.ok
         if ok_rt and ok_ex:     # the table never beats the exact optimum by more than 0.1 %
             assert o_rt.solution.gamma >= (1.0 - 1e-3) * o_ex.solution.gamma
@@ -257,7 +257,7 @@ def test_fallback_engages_when_every_candidate_fails_and_recovers(monkeypatch):
     # the fallback gain is the last certified one: its (18') holds at every vertex
     sol, F = state["sol"], state["F"]
     np.testing.assert_array_equal(F, sol.F)
-    s = ctl.strategy
+    s = ctl.solver
     for Phi, Gd, G in ctl.vertices:
         M = lmi18(sol.gamma, sol.Q, sol.W, sol.Y, Phi, Gd, G, s.Q1h, s.Rh, s.Nb)
         assert normalised_min_eig(M) >= -ctl.settings.cert_tol
@@ -288,9 +288,9 @@ def test_a_failed_candidate_is_skipped_for_the_next(monkeypatch):
     x = np.array([-2e-3, 0.01, 1e-4, 0.0])
     req = _random_request(ctl, np.random.default_rng(3))
     req = SolveRequest([x] * (ctl.d + 1), req.current, req.u_lo, req.u_hi, req.tail)
-    best, _ = ctl._solve(req)
+    best, _ = ctl.solve(req)
     monkeypatch.setattr(RealtimeStrategy, "certificate", first_fails)
-    out, cert = ctl._solve(req)
+    out, cert = ctl.solve(req)
     assert out.kind == "solved" and out.iterations == 2 and seen[0] == best.solution.shape
     assert out.solution.shape != best.solution.shape
     assert _full_cert(ctl, req, out.solution).ok
@@ -301,7 +301,7 @@ def test_previous_shape_is_tried_when_the_best_candidates_fail(monkeypatch):
     """Recursive-feasibility candidate: the last certified shape is evaluated exactly
     even when it is not among the MAX_TRIES best."""
     ctl = _ctl()
-    st = ctl.strategy
+    st = ctl.solver
     req = _random_request(ctl, np.random.default_rng(11))
     x = np.array([1e-3, 0.0, 0.0, 0.0])
     req = SolveRequest([x] * (ctl.d + 1), req.current, req.u_lo, req.u_hi, req.tail)
@@ -353,7 +353,7 @@ def exact_runs() -> dict:
 
     def get(polytope: str, k_Rc: float) -> dict:
         if (polytope, k_Rc) not in cache:
-            ctl = QMMController(ControllerSettings(mode="exact", polytope=polytope))
+            ctl = from_settings(ControllerSettings(mode="exact", polytope=polytope))
             cache[polytope, k_Rc] = _loop(ctl, make_plant(k_Rc), 1.0, T_CMP)
         return cache[polytope, k_Rc]
 
@@ -377,7 +377,7 @@ def test_gamma_within_2_percent_of_the_exact_optimum(exact_runs, polytope, k_Rc)
         req, out, cert = solves[-1]
         if out.kind != "solved" or not cert.ok or out.solver_status.startswith("below"):
             continue                              # roundoff-level deviation: no optimum
-        o2, c2 = ctl._solve(req)
+        o2, c2 = ctl.solve(req)
         assert o2.kind == "solved" and c2.ok and _full_cert(ctl, req, o2.solution).ok
         ratios.append(o2.solution.gamma / out.solution.gamma)
     r = np.array(ratios)
@@ -431,8 +431,8 @@ def test_bad_table_gives_a_clear_error(monkeypatch, tmp_path, content, match):
     assert str(path) in str(info.value) and REGENERATE in str(info.value)
     monkeypatch.setattr(rt_mod, "table_path", lambda polytope: path)
     with pytest.raises(SettingsError, match=match):     # RealtimeTableError is one
-        QMMController(ControllerSettings())
-    QMMController(ControllerSettings(mode="exact"))     # the exact mode does not need it
+        from_settings(ControllerSettings())
+    from_settings(ControllerSettings(mode="exact"))     # the exact mode does not need it
 
 
 def test_uncertified_shapes_are_dropped_and_an_all_bad_table_is_refused(monkeypatch, tmp_path):
@@ -441,23 +441,23 @@ def test_uncertified_shapes_are_dropped_and_an_all_bad_table_is_refused(monkeypa
     doc["shapes"][0]["Y"] = (100.0 * np.array(doc["shapes"][0]["Y"])).tolist()
     path.write_text(json.dumps(doc))
     monkeypatch.setattr(rt_mod, "table_path", lambda polytope: path)
-    ctl = QMMController(ControllerSettings())
-    st = ctl.strategy
+    ctl = from_settings(ControllerSettings())
+    st = ctl.solver
     assert [i for i, _, _ in st.rejected] == [0] and "violated" in st.rejected[0][2]
     assert st.n_shapes == len(doc["shapes"]) - 1
     for s in doc["shapes"]:
         s["Y"] = (100.0 * np.array(s["Y"])).tolist()
     path.write_text(json.dumps(doc))
     with pytest.raises(RealtimeTableError, match="no shape of .* passes its certificate"):
-        QMMController(ControllerSettings())
+        from_settings(ControllerSettings())
 
 
 def test_table_for_other_settings_is_replaced_with_a_warning():
     """A setting the table was not built for (here Q1): a small certified table is computed
     from the shipped seeds, with a warning naming the difference and the command."""
     with pytest.warns(RealtimeTableWarning, match=r"q1: table .*make_realtime_table"):
-        ctl = QMMController(ControllerSettings(q1=(2.0, 1.0, 1.0, 1.0)))
-    st = ctl.strategy
+        ctl = from_settings(ControllerSettings(q1=(2.0, 1.0, 1.0, 1.0)))
+    st = ctl.solver
     assert st.table.source.startswith("computed at construction") and st.n_shapes >= 4
     assert st.table.design["q1"] == [2.0, 1.0, 1.0, 1.0]
     run = _loop(ctl, make_plant(1.0), 1.0, 0.4)
@@ -476,9 +476,9 @@ def test_table_tool_designs_for_other_settings(tmp_path):
     assert _table_tool().main(["--quick", "--set", "q1=(2.0, 1.0, 1.0, 1.0)",
                                "--out", str(out)]) == 0
     table = load_table(out)
-    ctl = QMMController(ControllerSettings(mode="exact", q1=(2.0, 1.0, 1.0, 1.0)))
+    ctl = from_settings(ControllerSettings(mode="exact", q1=(2.0, 1.0, 1.0, 1.0)))
     assert design_mismatch(table, ctl.settings, ctl.vertices) == []
-    assert design_mismatch(table, QMMController(ControllerSettings(mode="exact")).settings,
+    assert design_mismatch(table, from_settings(ControllerSettings(mode="exact")).settings,
                            ctl.vertices) != []
 
 
@@ -555,7 +555,7 @@ def test_the_default_controller_runs_without_importing_cvxpy():
     from pathlib import Path
     root = Path(__file__).resolve().parents[3]
     code = ("import sys; sys.path.insert(0, 'fmu_controller'); import scv_qmm\n"
-            "c = scv_qmm.QMMController(); r = c.step(0.0, (0.0, 0.0, 0.0, 0.0), 1.0)\n"
+            "c = scv_qmm.from_settings(); r = c.step(0.0, (0.0, 0.0, 0.0, 0.0), 1.0)\n"
             "print(int(r.status), 'cvxpy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True,
                          text=True, timeout=120)
