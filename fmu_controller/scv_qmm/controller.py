@@ -33,7 +33,6 @@ References
 """
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 
@@ -41,6 +40,7 @@ import numpy as np
 
 from .backup import AugmentedBackup
 from .certificate import Certificate, Solution
+from .inputs import X_MAX, Z_REF_MAX, parse
 from .model import DesignModel
 from .online import OnlineSolve
 from .polytope import Polytope
@@ -52,11 +52,6 @@ from .status import Status, StepResult
 
 __all__ = ["QMMController", "Z_REF_MAX", "X_MAX"]
 
-Z_REF_MAX = 1.0e4
-"""Largest commanded depth magnitude [m] (beyond it a sample is BAD_INPUT: the reference plan's
-arithmetic would overflow; the FMU declares it as the input's min/max)."""
-X_MAX = 1.0e6
-"""Largest magnitude of a measured state entry in SI units (BAD_INPUT beyond it)."""
 _STATE_KEYS = ("k", "xh", "rh", "planner", "gov_z", "F", "gamma", "u_last", "counts", "sol")
 _SOL_FIELDS = (("gamma", ()), ("u", (2,)), ("Q", (4, 4)), ("W", None), ("Y", (2, 4)),
                ("X", (2, 2)))
@@ -247,7 +242,7 @@ class QMMController:
 
     # -- the pipeline ---------------------------------------------------------------------
     def _step(self, t: object, x_meas: object, z_ref: object, pi: object) -> StepResult:
-        parsed = self._parse(t, x_meas, z_ref, pi)
+        parsed = parse(t, x_meas, z_ref, pi, self.settings.scheduling == "input")
         if isinstance(parsed, str):
             return self._hold(Status.BAD_INPUT, parsed)
         t, x, z_ref, p_in = parsed
@@ -344,30 +339,6 @@ class QMMController:
         if self.planner.shape_history:
             return [xm - xr for xm, xr in zip(self._xh, self._rh)]
         return [xm - ref.x_ref for xm in self._xh]
-
-    def _parse(self, t: object, x_meas: object, z_ref: object, pi: object):
-        """Validated ``(t, x, z_ref, pi)`` or a reason string."""
-        try:
-            x = np.array(x_meas, dtype=float).reshape(-1)
-            tf, zf = float(t), float(z_ref)
-        except (TypeError, ValueError):
-            return "malformed measurement, time or reference"
-        if x.shape != (4,):
-            return f"measurement must have 4 entries, got {x.size}"
-        if not (np.all(np.isfinite(x)) and math.isfinite(tf) and math.isfinite(zf)):
-            return "non-finite measurement, time or reference"
-        if abs(zf) > Z_REF_MAX or float(np.max(np.abs(x))) > X_MAX:
-            return (f"reference beyond +-{Z_REF_MAX:g} m or measurement beyond +-{X_MAX:g} "
-                    "(SI units): outside the vehicle model's range")
-        p = None
-        if self.settings.scheduling == "input":
-            try:
-                p = np.array(pi, dtype=float).reshape(-1)
-            except (TypeError, ValueError):
-                return "malformed scheduling input pi"
-            if p.shape != (2,) or not np.all(np.isfinite(p)):
-                return "scheduling input pi must be 2 finite numbers"
-        return tf, x, zf, p
 
     def _push(self, hist: list, x: np.ndarray) -> None:
         if not hist:
