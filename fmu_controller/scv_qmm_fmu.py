@@ -35,7 +35,6 @@ from scv_qmm.datafiles import using_data_dir
 from scv_qmm.factory import make_controller
 
 _S = scv_qmm.ControllerSettings()
-_MODES = scv_qmm.settings.MODES
 
 
 def _par(name, start, unit, description, vmin=None, vmax=None, variability="fixed"):
@@ -55,6 +54,34 @@ def _out(name, unit, description, kind="Real"):
     var = "continuous" if kind == "Real" else "discrete"
     return VarSpec(name, kind, "output", var, start, unit if kind == "Real" else None, description)
 
+
+def _parameters() -> tuple[tuple, dict]:
+    """The FMU parameters declared from the settings' metadata (scv_qmm/setting_groups.py):
+    ``(VarSpecs, {setting: FMU names})``; a vector setting becomes one scalar per entry."""
+    specs, names = [], {}
+    for f in scv_qmm.settings.setting_fields():
+        if f.metadata["fmu"] is None:
+            continue
+        unit, text, *vmin = f.metadata["fmu"]
+        start = getattr(_S, f.name)
+        if f.metadata["entries"]:
+            names[f.name] = tuple(f"{f.name}_{e}" for e in f.metadata["entries"])
+            specs += [_par(n, start[i], unit, text.format(e), *vmin)
+                      for i, (n, e) in enumerate(zip(names[f.name], f.metadata["entries"]))]
+            continue
+        names[f.name] = f.name
+        if isinstance(f.default, bool):
+            specs.append(VarSpec(f.name, "Boolean", "parameter", "fixed", start, None, text))
+        elif isinstance(f.default, int):
+            specs.append(VarSpec(f.name, "Integer", "parameter", "fixed", start, None, text))
+        elif f.metadata["choices"]:
+            specs.append(_str(f.name, start, text, f.metadata["choices"]))
+        else:
+            specs.append(_par(f.name, start, unit, text, *vmin))
+    return tuple(specs), names
+
+
+_PARAMETERS, _SETTING_NAMES = _parameters()
 
 VARIABLES = (
     _in("z", "m", "measured depth"),
@@ -76,56 +103,10 @@ VARIABLES = (
     _out("pi3", "1/s2", "scheduling parameter pi3 used at this sample"),
     _out("aug_level", "1", "augmented modes: certifying nested set (0 = outermost, fractional = "
          "interpolated); -1 when no augmented set certified the sample or in other modes"),
-    _par("Ts", _S.Ts, "s", "sample time (the communication step must equal it)", 0.0),
-    _par("u_max", _S.u_max, "rad", "absolute input bound |delta| <= u_max (both channels)", 0.0),
-    _par("q1_z", _S.q1[0], "1", "state weight Q1 on z", 0.0),
-    _par("q1_w", _S.q1[1], "1", "state weight Q1 on w", 0.0),
-    _par("q1_theta", _S.q1[2], "1", "state weight Q1 on theta", 0.0),
-    _par("q1_q", _S.q1[3], "1", "state weight Q1 on q", 0.0),
-    _par("r_f", _S.r[0], "1", "input weight R on delta_f", 0.0),
-    _par("r_c", _S.r[1], "1", "input weight R on delta_c", 0.0),
-    _str("polytope", _S.polytope, "vertex set of the LPV model: 'box' (the paper's) or 'hull'",
-         ("box", "hull")),
-    _str("reference", _S.reference, "reference shaping: quintic, rate_limit, governor or raw",
-         ("quintic", "rate_limit", "governor", "raw")),
-    _str("scheduling", _S.scheduling, "where pi1/pi3 come from: 'measured' (own cavity model) or 'input'",
-         ("measured", "input")),
-    _str("fallback", _S.fallback, "law when a sample is not certified: last_gain (saturated F x) or trim",
-         ("last_gain", "trim")),
-    _str("mode", _S.mode, "online mode: 'realtime_augmented' (default: certified precomputed "
-         "shapes backed by the augmented-state sets; latency 0 and 1), 'realtime' (the "
-         "shapes alone), 'exact' (LMIs solved every sample), 'augmented' (offline nested "
-         "augmented-state sets), 'exact_augmented' (exact backed by the sets); "
-         "realtime and exact certify latency 0 only", _MODES),
-    _str("command_latency", _S.command_latency, "samples between the measurement and the "
-         "command taking effect: 'auto' (detected; the design certified for it runs), '0' "
-         "(Gauss-Seidel masters) or '1' (Jacobi masters, targets that latch at the next tick)",
-         ("auto", "0", "1")),
-    VarSpec("initial_gain", "Boolean", "parameter", "fixed", _S.initial_gain, None,
-            "certify a fallback gain at initialisation so 'last_gain' has one from k = 0"),
-    VarSpec("governor_iters", "Integer", "parameter", "fixed", _S.governor_iters, None,
-            "bisection steps of the reference governor"),
-    _par("k_Rc", _S.k_Rc, "1", "cavity-radius scale assumed by the design model", 0.0),
-    _par("Tm", _S.Tm, "s", "shortest manoeuvre time of the quintic reference", 0.0),
-    _par("ff_fraction", _S.ff_fraction, "1", "largest share of the input margin the quintic "
-         "feed-forward may take (larger steps get longer manoeuvres)", 0.0),
-    _par("rate", _S.rate, "m/s", "rate limit of the rate-limited reference", 0.0),
-    _par("V", _S.V, "m/s", "design-model forward speed", 0.0),
-    _par("L", _S.L, "m", "design-model vehicle length", 0.0),
-    _par("R", _S.R, "m", "design-model vehicle radius", 0.0),
-    _par("Rn", _S.Rn, "m", "design-model cavitator radius", 0.0),
-    _par("m", _S.m, "1", "design-model density ratio", 0.0),
-    _par("n", _S.n, "1", "design-model fin effectiveness", 0.0),
-    _par("sigma", _S.sigma, "1", "design-model cavitation number", 0.0),
-    _par("Cx0", _S.Cx0, "1", "design-model cavitator drag coefficient", 0.0),
-    _par("g", _S.g, "m/s2", "design-model gravitational acceleration"),
-)
+) + _PARAMETERS
+
 
 _REAL_OUTPUTS = tuple(v.name for v in VARIABLES if v.causality == "output" and v.kind == "Real")
-_SETTING_NAMES = ("Ts", "u_max", "polytope", "reference", "scheduling", "fallback", "mode",
-                  "command_latency", "initial_gain", "governor_iters", "k_Rc", "Tm",
-                  "ff_fraction", "rate",
-                  "V", "L", "R", "Rn", "m", "n", "sigma", "Cx0", "g")
 
 
 class QMMController(Fmi2Slave):
@@ -152,9 +133,9 @@ class QMMController(Fmi2Slave):
         return using_data_dir(self.resource_dir / "scv_qmm" / "data")
 
     def _settings(self) -> "scv_qmm.ControllerSettings":
-        values = {name: getattr(self, name) for name in _SETTING_NAMES}
-        values["q1"] = (self.q1_z, self.q1_w, self.q1_theta, self.q1_q)
-        values["r"] = (self.r_f, self.r_c)
+        values = {name: (getattr(self, fmu) if isinstance(fmu, str) else
+                         tuple(getattr(self, n) for n in fmu))
+                  for name, fmu in _SETTING_NAMES.items()}
         return scv_qmm.ControllerSettings(**values)
 
     def on_initialize(self) -> list:

@@ -63,6 +63,7 @@ import scipy.linalg as sla
 
 from .certificate import normalised_min_eig
 from .datafiles import data_dir
+from .settings import ControllerSettings
 
 __all__ = ["FORMAT", "VERSION", "DATA_DIR", "augment", "AugmentedDesign", "load_design",
            "save_design", "design_path", "set_eigs", "NestedSets", "Selection",
@@ -76,10 +77,12 @@ LATENCY1_DECAYS = (10.0, 5.0, 2.0, 1.0, 0.7, 0.5, 0.35, 0.25, 0.18, 0.13, 0.1)
 LATENCY1_SHAPE = (1.0, 0.5)
 """Joint direction of the latency-1 sets: depth r / 1 m and w r / 0.5 m/s (the velocity
 direction is the harder one at one sample of latency, command-latency.md)."""
-MODEL_FIELDS = ("V", "L", "R", "Rn", "m", "n", "sigma", "Cx0", "cavitator_in_A")
-"""Settings that determine the vertex models (``k_Rc`` and ``g`` do not: the vertices are fixed
-``pi`` values, gravity only moves the trim, which enters through the margin scale)."""
-FINGERPRINT_FIELDS = MODEL_FIELDS + ("Ts", "delay", "polytope", "latency")
+MODEL_FIELDS = tuple(n for n in ControllerSettings.names("vertices")
+                     if n not in ("Ts", "polytope"))
+"""Vehicle settings that determine the vertex models (``k_Rc`` and ``g`` do not: the vertices
+are fixed ``pi`` values, gravity only moves the trim, which enters through the margin scale);
+declared by ``used_by=("vertices",)`` in :mod:`scv_qmm.setting_groups`."""
+FINGERPRINT_FIELDS = ControllerSettings.names("vertices") + ("delay", "latency")
 """What a stored design depends on; their hash is the design's ``meta["fingerprint"]``."""
 
 
@@ -93,12 +96,10 @@ def design_fingerprint(inputs: dict) -> str:
     return hashlib.sha256(json.dumps(rec, sort_keys=True).encode()).hexdigest()
 
 
-def settings_fingerprint(s, polytope: str, latency: int) -> str:
+def settings_fingerprint(s: ControllerSettings, polytope: str, latency: int) -> str:
     """:func:`design_fingerprint` of the design that settings ``s`` need (``polytope``,
-    ``latency``) [``s``: :class:`~scv_qmm.settings.ControllerSettings`]."""
-    rec = {k: getattr(s, k) for k in MODEL_FIELDS}
-    rec.update(Ts=s.Ts, delay=s.delay, polytope=polytope, latency=latency)
-    return design_fingerprint(rec)
+    ``latency``): :meth:`ControllerSettings.fingerprint` of the ``"vertices"`` settings."""
+    return s.fingerprint("vertices", polytope=polytope, delay=s.delay, latency=latency)
 
 
 def augment(Phi: np.ndarray, Gd: np.ndarray, G: np.ndarray, d: int, latency: int = 0

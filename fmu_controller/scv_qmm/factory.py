@@ -16,7 +16,6 @@ from __future__ import annotations
 import functools
 import time
 import warnings
-from dataclasses import replace
 
 from .backup import AugmentedBackup, load_for
 from .controller import QMMController
@@ -86,7 +85,7 @@ def make_controller(settings: ControllerSettings | None = None) -> LatencyAwareC
     s = law0.settings
     law1 = None
     if 1 in CERTIFIES[s.mode]:
-        s1 = replace(s, polytope=LATENCY1_POLYTOPE)
+        s1 = s.replace(polytope=LATENCY1_POLYTOPE)
         design = load_for(s1, Polytope(LATENCY1_POLYTOPE, law0.model, s.Ts), latency=1)
         law1 = AugmentedBackup(design, s.fallback, name="latency-1 set")
     ctl = LatencyAwareController(law0, law1)

@@ -24,6 +24,7 @@ References
 """
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .datafiles import data_dir
-from .settings import SettingsError
+from .settings import ControllerSettings, SettingsError
 
 __all__ = ["FORMAT", "TABLE_VERSION", "DESIGN_FIELDS", "DATA_DIR", "RealtimeTableError",
            "ShapeTable", "design_inputs", "design_mismatch", "table_path", "load_table",
@@ -41,11 +42,11 @@ FORMAT = "scv_qmm realtime shape table"
 TABLE_VERSION = 1
 """Version of the file format and of its meaning; a file with another version is refused."""
 
-DESIGN_FIELDS = ("Ts", "u_max", "q1", "r", "polytope", "delay_weight", "w_max", "V", "L", "R",
-                 "Rn", "m", "n", "sigma", "Cx0", "g", "cavitator_in_A")
+DESIGN_FIELDS = ControllerSettings.names("vertices") + ControllerSettings.names("shapes")
 """Settings that change the vertex models, the weights, the W form or the input bounds, i.e.
-what a table's shapes are certified for or optimised against. (``k_Rc`` only enters the
-scheduling ``pi(x)``; the polytope's vertices do not depend on it.)"""
+what a table's shapes are certified for or optimised against (declared by ``used_by`` in
+:mod:`scv_qmm.setting_groups`; ``k_Rc`` only enters the scheduling ``pi(x)``, the polytope's
+vertices do not depend on it)."""
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 
@@ -95,6 +96,11 @@ class ShapeTable:
     def __len__(self) -> int:
         return int(self.Q.shape[0])
 
+    @property
+    def fingerprint(self) -> str:
+        """:func:`table_fingerprint` of the design inputs (stored in the file as well)."""
+        return table_fingerprint(self.design)
+
 
 def _plain(v: object) -> object:
     """JSON-friendly copy of a settings value (tuples to lists, numpy to float)."""
@@ -112,18 +118,27 @@ def design_inputs(settings) -> dict:
     return {f: _plain(getattr(settings, f)) for f in DESIGN_FIELDS}
 
 
-def design_mismatch(table: ShapeTable, settings, vertices: list) -> list[str]:
-    """Differences between a table's design inputs and ``settings`` / ``vertices``.
+def table_fingerprint(design: dict) -> str:
+    """SHA-256 of the :data:`DESIGN_FIELDS` of a table's design inputs (stored in the table)."""
+    rec = {k: design.get(k) for k in DESIGN_FIELDS}
+    return hashlib.sha256(json.dumps(rec, sort_keys=True).encode()).hexdigest()
 
-    Returns
-    -------
-    list of str
-        One entry per differing field (empty when the table fits); the vertex models are
-        compared as well (``rtol = 1e-9``), so a change of the model code is detected too.
+
+def design_mismatch(table: ShapeTable, settings, vertices: list) -> list[str]:
+    """Why a table does not fit ``settings`` / ``vertices`` (empty when it fits).
+
+    The table's stored fingerprint is compared with the settings' (:func:`table_fingerprint`
+    of :func:`design_inputs`); when they differ, the differing fields are named. The vertex
+    models are compared as well (``rtol = 1e-9``), so a change of the model code is detected
+    too.
     """
     want = design_inputs(settings)
-    out = [f"{k}: table {table.design.get(k)!r}, settings {v!r}"
-           for k, v in want.items() if table.design.get(k) != v]
+    out = []
+    if table.fingerprint != table_fingerprint(want):
+        out = [f"{k}: table {table.design.get(k)!r}, settings {v!r}"
+               for k, v in want.items() if table.design.get(k) != v] or \
+            [f"fingerprint: table {table.fingerprint[:12]}, settings "
+             f"{table_fingerprint(want)[:12]}"]
     if not out:
         same = len(table.vertices) == len(vertices) and all(
             np.allclose(a, b, rtol=1e-9, atol=1e-12 * max(1.0, float(np.abs(b).max())))
@@ -193,8 +208,13 @@ def load_table(path: Path) -> ShapeTable:
         vertices = [tuple(_arr(v, k, sh, f"{path} vertex {i}")
                           for k, sh in (("Phi", (4, 4)), ("Gd", (4, 4)), ("G", (4, 2))))
                     for i, v in enumerate(doc["vertices"])]
-        return ShapeTable(*(np.stack(mats[k]) for k in ("Q", "W", "Y", "X")), Nb,
-                          dict(doc["design"]), vertices,
+        design = dict(doc["design"])
+        if doc.get("fingerprint") != table_fingerprint(design):
+            got = str(doc.get("fingerprint"))[:12]
+            raise RealtimeTableError(f"{path}: stored fingerprint {got} does not match its "
+                                     f"design inputs (edited or from an older version); {hint}")
+        return ShapeTable(*(np.stack(mats[k]) for k in ("Q", "W", "Y", "X")), Nb, design,
+                          vertices,
                           [str(s.get("origin", "")) for s in shapes], list(doc.get("seeds", [])),
                           dict(doc.get("provenance", {})), str(path))
     except RealtimeTableError:
@@ -208,6 +228,7 @@ def save_table(path: Path, table: ShapeTable) -> None:
     L = lambda a: np.asarray(a, dtype=float).tolist()  # noqa: E731
     doc = {
         "format": FORMAT, "version": TABLE_VERSION, "design": table.design,
+        "fingerprint": table.fingerprint,
         "vertices": [{"Phi": L(P), "Gd": L(D), "G": L(G)} for P, D, G in table.vertices],
         "Nb": L(table.Nb),
         "shapes": [{"Q": L(table.Q[i]), "W": L(table.W[i]), "Y": L(table.Y[i]),

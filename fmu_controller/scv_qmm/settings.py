@@ -1,8 +1,9 @@
-"""Controller settings: one frozen dataclass, validated as a whole.
+"""Controller settings: nested frozen groups (:mod:`scv_qmm.setting_groups`), validated as a
+whole, with fingerprints of what shipped artefacts depend on.
 
 ``ControllerSettings.problems()`` returns every problem found (each message names the field
-and the fix); :class:`~scv_qmm.controller.QMMController` raises :class:`SettingsError` with
-all of them.
+and the fix); :func:`scv_qmm.factory.from_settings` raises :class:`SettingsError` with all of
+them.
 
 References
 ----------
@@ -10,134 +11,101 @@ References
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import math
-from dataclasses import dataclass, fields
-from typing import Union
-
+from dataclasses import dataclass, fields, replace
 import numpy as np
 
-__all__ = ["ControllerSettings", "SettingsError"]
+from .setting_groups import (MAX_DELAY_SAMPLES, MODES, LMISettings, LoopSettings,
+                             ShapingSettings, VehicleSettings, WeightSettings)
 
-Vec = Union[float, tuple]
-
-_CHOICES = {
-    "polytope": ("box", "hull"),
-    "reference": ("quintic", "rate_limit", "governor", "raw"),
-    "scheduling": ("measured", "input"),
-    "mode": ("exact", "realtime", "augmented", "exact_augmented", "realtime_augmented"),
-    "delay_weight": ("subspace", "bounded"),
-    "command_latency": ("auto", "0", "1"),
-}
-
+__all__ = ["ControllerSettings", "SettingsError", "LoopSettings", "WeightSettings",
+           "ShapingSettings", "VehicleSettings", "LMISettings", "GROUPS", "MODES",
+           "MAX_DELAY_SAMPLES", "setting_fields"]
 
 _MAY_BE_ZERO = ("eps",)
-
-MAX_DELAY_SAMPLES = 64
-"""Largest cavity delay ``d = round(L / V / Ts)`` in samples: the delayed-state history and
-the augmented model grow with d, so ``Ts`` is bounded below by ``L / V / 64.5`` (0.37 ms with
-the defaults L = 1.8 m, V = 75 m/s; the default Ts = 8 ms gives d = 3)."""
-
-
-MODES = _CHOICES["mode"]
-"""Online modes of the controller (``ControllerSettings.mode``)."""
-
 
 class SettingsError(ValueError):
     """Invalid controller settings or an unusable saved controller state."""
 
 
-@dataclass(frozen=True)
-class ControllerSettings:
-    """Settings of the QMM controller (SI units, angles in rad)."""
+GROUPS = {"loop": LoopSettings, "weights": WeightSettings, "shaping": ShapingSettings,
+          "vehicle": VehicleSettings, "lmi": LMISettings}
+"""The settings groups, in order: attribute of :class:`ControllerSettings` -> class."""
+_OWNER = {f.name: g for g, c in GROUPS.items() for f in fields(c)}
 
-    Ts: float = 0.008
-    """Sample time [s]; the command is held over ``[t_k, t_k + Ts)``."""
-    u_max: Vec = float(np.deg2rad(20.0))
-    """Absolute deflection bound [rad], scalar or ``(delta_f, delta_c)``; includes the trim."""
-    q1: tuple = (1.0, 1.0, 1.0, 1.0)
-    """State weight Q1: 4 diagonal entries or a symmetric PSD 4x4 nested tuple [SI]."""
-    r: tuple = (1.0, 1.0)
-    """Input weight R: 2 diagonal entries or a symmetric PSD 2x2 nested tuple [1/rad^2]."""
-    polytope: str = "box"
-    """Vertex set: ``"box"`` (paper, 4 vertices) or ``"hull"`` (5-vertex hull, k_Rc 0.8..1.2)."""
-    reference: str = "quintic"
-    """Reference shaping: ``"quintic"`` (default), ``"rate_limit"``, ``"governor"``, ``"raw"``."""
-    Tm: float = 1.0
-    """Shortest duration of the quintic depth transition [s]."""
-    ff_fraction: float = 0.25
-    """Largest share of the input margin ``u_max - |u_trim|`` the quintic feed-forward may
-    take: a larger step gets a longer transition (1 m: 1 s, 2 m: 1.36 s, 5 m: 2.13 s), leaving
-    the rest of the margin to the feedback [-]."""
-    rate: float = 0.1
-    """Depth-reference rate limit of ``reference="rate_limit"`` [m/s]."""
-    governor_iters: int = 8
-    """Bisection steps of ``reference="governor"`` after the full reference failed [-]."""
-    scheduling: str = "measured"
-    """``"measured"``: pi from the measured state history; ``"input"``: pi passed to step()."""
-    mode: str = "realtime_augmented"
-    """Online mode (the latency-0 law; see ``command_latency`` for latency 1):
-    ``"realtime_augmented"`` (default) and ``"realtime"`` take the best certified precomputed
-    ``(Q, W, Y, X)`` shape of the shipped table with a closed-form gamma and first move, every
-    command certified against (17)-(20) of its sample (docs/realtime.md, ~0.2 ms per sample);
-    ``"exact"`` solves (17)-(20) every sample (cvxpy + Clarabel, ~30 ms per sample).
-    ``"augmented"``: no online solve; the smallest of the stored nested augmented-state
-    ellipsoids containing the state and its gain (docs/augmented.md); ``"exact_augmented"`` /
-    ``"realtime_augmented"``: ``"exact"`` / ``"realtime"`` backed by those sets (inside them the
-    online command is applied only when it contracts the current set, else the set's law; when
-    the online step is not certified, the set's law replaces the fallback). Certified far from
-    the reference (e.g. a 1 m step from w0 = 1 m/s, where the plain LK fallback diverges)."""
-    command_latency: str = "auto"
-    """Samples between the measurement and the command taking effect (command-latency.md):
-    ``"0"`` the command computed at ``t_k`` acts over ``[t_k, t_k + Ts)`` (Gauss-Seidel
-    masters, the paper's assumption); ``"1"`` it acts one sample later (Jacobi masters,
-    targets that latch their output at the next tick); ``"auto"`` (default) detects it from
-    the measurements (the controller knows the commands it sent) and runs the design
-    certified for it (docs/latency.md)."""
-    fallback: str = "last_gain"
-    """Fallback when a sample is not certified: ``"last_gain"`` (saturated F x) or ``"trim"``."""
-    initial_gain: bool = True
-    """Certify a fallback gain at construction (QMM problem at rest with a 1 mm depth error)
-    so that ``last_gain`` has a gain from k = 0; with False, status 4 (trim/feed-forward,
-    open-loop unstable vehicle) applies until the first certified sample."""
-    V: float = 75.0
-    """Forward speed [m/s]."""
-    L: float = 1.8
-    """Vehicle length [m]."""
-    R: float = 0.0508
-    """Vehicle radius [m]."""
-    Rn: float = 0.0191
-    """Cavitator radius [m]."""
-    m: float = 2.0
-    """Vehicle/water density ratio [-]."""
-    n: float = 0.5
-    """Fin effectiveness [-]."""
-    sigma: float = 0.03
-    """Cavitation number [-]."""
-    Cx0: float = 0.82
-    """Cavitator drag coefficient at sigma = 0 [-]."""
-    g: float = 9.81
-    """Gravity [m/s^2]."""
-    k_Rc: float = 1.0
-    """Cavity-radius scale assumed by the design model [-] (the plant's may differ)."""
-    cavitator_in_A: bool = True
-    """Include the cavitator angle of attack in A(1,1) (vehicle-model.md default)."""
-    scaling: tuple = (100.0, 10.0, 1000.0, 100.0)
-    """Fixed diagonal state scaling of the LMI problem [1/m, s/m, 1/rad, s/rad] (exact)."""
-    norm_floor: float = 1e-9
-    """Floor of the per-solve normalisation by the scaled error size [-]."""
-    delay_weight: str = "subspace"
-    """``"subspace"``: W acts on the range of the A_d vertices (exact supremum of W);
-    ``"bounded"``: the paper's 4x4 W with ``W <= w_max I`` in scaled, normalised coordinates."""
-    w_max: float = 1e8
-    """Bound on W of ``delay_weight="bounded"`` (scaled, normalised coordinates) [-]."""
-    eps: float = 1e-6
-    """Margins ``Q >= eps I``, ``W >= eps I`` in scaled, normalised coordinates [-]."""
-    cert_tol: float = 1e-6
-    """Certificate tolerance: smallest eigenvalue of each diagonally normalised LMI >= -tol."""
-    solver_tol: float = 1e-8
-    """Clarabel feasibility and gap tolerances [-]."""
-    max_iter: int = 100
-    """Clarabel iteration limit [-]."""
+
+@dataclass(frozen=True, init=False)
+class ControllerSettings:
+    """Settings of the QMM controller (SI units, angles in rad), as nested frozen groups.
+
+    ``ControllerSettings(mode="exact", V=76.0)`` sets single values by their names (each name
+    belongs to one group: :data:`GROUPS`), ``ControllerSettings(vehicle=VehicleSettings(...))``
+    whole groups; both may be combined. Every setting reads flat as well (``s.V`` is
+    ``s.vehicle.V``). :meth:`replace` returns a copy with other values, :meth:`fingerprint` the
+    hash of the values a shipped artefact depends on.
+    """
+
+    loop: LoopSettings
+    """Sampling, vertex set, scheduling, mode and latency, fallback."""
+    weights: WeightSettings
+    """Input bounds and the QMM weights."""
+    shaping: ShapingSettings
+    """Reference shaping."""
+    vehicle: VehicleSettings
+    """The design model's vehicle."""
+    lmi: LMISettings
+    """LMI numerics, certificate and solver tolerances."""
+
+    def __init__(self, loop: LoopSettings | None = None, weights: WeightSettings | None = None,
+                 shaping: ShapingSettings | None = None, vehicle: VehicleSettings | None = None,
+                 lmi: LMISettings | None = None, **values: object) -> None:
+        given = {"loop": loop, "weights": weights, "shaping": shaping, "vehicle": vehicle,
+                 "lmi": lmi}
+        unknown = sorted(k for k in values if k not in _OWNER)
+        if unknown:
+            raise TypeError(f"ControllerSettings: unknown setting(s) {', '.join(unknown)}")
+        for name, cls in GROUPS.items():
+            group = cls() if given[name] is None else given[name]
+            if not isinstance(group, cls):
+                raise TypeError(f"ControllerSettings: {name} must be {cls.__name__}, got "
+                                f"{type(group).__name__}")
+            mine = {k: v for k, v in values.items() if _OWNER[k] == name}
+            object.__setattr__(self, name, replace(group, **mine) if mine else group)
+
+    def __getattr__(self, name: str) -> object:
+        owner = _OWNER.get(name)
+        if owner is None:
+            raise AttributeError(f"ControllerSettings has no setting {name!r}")
+        return getattr(object.__getattribute__(self, owner), name)
+
+    def __reduce__(self):
+        return (_rebuild, (tuple(getattr(self, g) for g in GROUPS),))
+
+    def replace(self, **values: object) -> "ControllerSettings":
+        """A copy with the named settings (flat names or whole groups) changed."""
+        groups = {g: getattr(self, g) for g in GROUPS}
+        groups.update({k: values.pop(k) for k in list(values) if k in GROUPS})
+        return ControllerSettings(**groups, **values)
+
+    def items(self) -> list[tuple[str, object]]:
+        """Every setting as ``(name, value)``, group by group in declaration order."""
+        return [(f.name, getattr(getattr(self, g), f.name))
+                for g, c in GROUPS.items() for f in fields(c)]
+
+    @staticmethod
+    def names(used_by: str) -> tuple[str, ...]:
+        """Names of the settings a shipped artefact depends on (``"vertices"``, ``"shapes"``)."""
+        return tuple(f.name for c in GROUPS.values() for f in fields(c)
+                     if used_by in f.metadata["used_by"])
+
+    def fingerprint(self, used_by: str, **extra: object) -> str:
+        """SHA-256 of the settings ``used_by`` an artefact, plus ``extra`` derived values
+        (e.g. ``delay``, ``latency``): equal fingerprints, same artefact."""
+        rec = {k: _plain(getattr(self, k)) for k in self.names(used_by)}
+        rec.update({k: _plain(v) for k, v in extra.items()})
+        return hashlib.sha256(json.dumps(rec, sort_keys=True).encode()).hexdigest()
 
     # -- derived ------------------------------------------------------------------------
     @property
@@ -169,17 +137,18 @@ class ControllerSettings:
     def problems(self) -> list[str]:
         """All problems with these settings, each naming the field; empty when valid."""
         out: list[str] = []
-        for f in fields(self):
+        for f in setting_fields():
             v = getattr(self, f.name)
             if f.name == "command_latency" and not isinstance(v, bool) and v in (0, 1):
                 continue                          # 0 / 1 as integers are fine too
-            if f.name in _CHOICES:
-                if v not in _CHOICES[f.name]:
-                    out.append(f"{f.name}: unknown option {v!r}; choose one of "
-                               f"{', '.join(map(repr, _CHOICES[f.name]))}")
-            elif f.name == "fallback":
-                if v not in ("last_gain", "trim"):
+            choices = f.metadata["choices"]
+            if f.name == "fallback":
+                if v not in choices:
                     out.append(f"fallback: unknown option {v!r}; choose 'last_gain' or 'trim'")
+            elif choices:
+                if v not in choices:
+                    out.append(f"{f.name}: unknown option {v!r}; choose one of "
+                               f"{', '.join(map(repr, choices))}")
             elif isinstance(f.default, bool):
                 if not isinstance(v, (bool, np.bool_)):
                     out.append(f"{f.name}: must be True or False, got {v!r}")
@@ -258,3 +227,25 @@ def _as_matrix(v: object, n: int) -> np.ndarray:
     if a.shape == (n, n):
         return a.copy()
     raise ValueError(f"expected {n} diagonal entries or an {n}x{n} matrix, got shape {a.shape}")
+
+
+def _rebuild(groups: tuple) -> ControllerSettings:
+    return ControllerSettings(*groups)
+
+
+def _plain(v: object) -> object:
+    """JSON-friendly copy of a settings value (tuples to lists, numpy scalars to Python)."""
+    if isinstance(v, (tuple, list, np.ndarray)):
+        return [_plain(x) for x in v]
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating,)):
+        return float(v)
+    return v
+
+
+def setting_fields() -> list:
+    """The :class:`dataclasses.Field` of every setting, group by group (with its metadata)."""
+    return [f for c in GROUPS.values() for f in fields(c)]

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import fields
 from typing import Any
 
 from .settings import ControllerSettings, SettingsError
@@ -24,7 +23,7 @@ MAGIC = b"SCVQMM-STATE-1\n"
 
 def fingerprint(s: ControllerSettings) -> str:
     """SHA-256 of the settings' field values (a state only fits the settings it came from)."""
-    text = ";".join(f"{f.name}={getattr(s, f.name)!r}" for f in fields(s))
+    text = ";".join(f"{name}={value!r}" for name, value in s.items())
     return hashlib.sha256(text.encode()).hexdigest()
 
 

@@ -58,10 +58,36 @@ def test_valid_settings_have_no_problems():
 def test_settings_field_docs_exist():
     import inspect
 
-    src = inspect.getsource(ControllerSettings)
-    for f in dataclasses.fields(ControllerSettings):
-        i = src.index(f"    {f.name}:")
-        assert '"""' in src[i:i + 300].split("\n", 2)[1], f.name
+    from scv_qmm.settings import GROUPS
+
+    for cls in (ControllerSettings, *GROUPS.values()):
+        src = inspect.getsource(cls)
+        for f in dataclasses.fields(cls):
+            i = src.index(f"    {f.name}:")
+            call_end = src.index("\n    ", i + 1)        # the field's declaration may wrap
+            while src[call_end + 5] == " ":
+                call_end = src.index("\n    ", call_end + 1)
+            assert src[call_end + 5:call_end + 8] == '"""', (cls.__name__, f.name)
+
+
+def test_settings_read_flat_and_nested_and_refuse_unknown_names():
+    from scv_qmm.settings import VehicleSettings
+
+    s = ControllerSettings(mode="exact", vehicle=VehicleSettings(V=76.0), L=1.9)
+    assert (s.mode, s.loop.mode, s.V, s.vehicle.V, s.L) == ("exact", "exact", 76.0, 76.0, 1.9)
+    assert s.replace(polytope="hull").polytope == "hull" and s.polytope == "box"
+    assert s == ControllerSettings(mode="exact", V=76.0, L=1.9)
+    with pytest.raises(TypeError, match="unknown setting"):
+        ControllerSettings(V_typo=1.0)
+    with pytest.raises(AttributeError):
+        s.no_such_setting  # noqa: B018
+
+
+def test_fingerprints_follow_the_declared_dependencies():
+    s = ControllerSettings()
+    assert s.fingerprint("vertices") == s.replace(k_Rc=1.1, Tm=2.0).fingerprint("vertices")
+    assert s.fingerprint("vertices") != s.replace(V=76.0).fingerprint("vertices")
+    assert s.fingerprint("shapes") != s.replace(q1=(2.0, 1.0, 1.0, 1.0)).fingerprint("shapes")
 
 
 def _bounded(r: StepResult) -> bool:
