@@ -13,23 +13,23 @@ References
    supercavitation vehicle", Journal of Vibration and Control 13 (2007) 159-184.
 """
 
-from .cavity import cavity, logvinovich
-from .dynamics import (
-    PlantConstants, damping_matrix, gravity_force, input_matrix, mass_matrix, rhs, trim_inputs,
-    trim_state,
-)
+from .cavity import logvinovich
+from .dynamics import rhs, trim_inputs, trim_state
 from .errors import InputError, ParameterError, PlantError, StateError
 from .history import DelayBuffer, hermite
 from .integrator import rk4_step, substep_count
 from .lpv import PI1_BOX, PI3_BOX, LPVMatrices, lpv_matrices, scheduling
-from .params import VehicleParams
+from .params import (
+    PlantConstants, VehicleParams, cavity, damping_matrix, gravity_force, input_matrix,
+    mass_matrix,
+)
 from .planing import BOTTOM, INSIDE, TOP, Planing, gamma1, planing
 from .simulator import PlantOutputs, PlantSimulator
 
 __all__ = [
     "VehicleParams", "PlantSimulator", "PlantOutputs", "PlantError", "ParameterError",
     "InputError", "StateError", "trim_inputs", "trim_state", "cavity", "logvinovich", "planing",
-    "Planing", "gamma1", "rhs", "lpv_matrices", "LPVMatrices", "scheduling", "mass_matrix",
-    "damping_matrix", "input_matrix", "gravity_force", "PlantConstants", "DelayBuffer",
+    "Planing", "gamma1", "rhs", "lpv_matrices", "LPVMatrices", "scheduling",
+    "mass_matrix", "damping_matrix", "input_matrix", "gravity_force", "PlantConstants", "DelayBuffer",
     "hermite", "rk4_step", "substep_count", "BOTTOM", "TOP", "INSIDE", "PI1_BOX", "PI3_BOX",
 ]

@@ -1,8 +1,9 @@
 """Cavity shape at the planing location (Logvinovich independence principle).
 
 The cavity radius ``Rc`` and its contraction rate ``dRc`` are evaluated at the transom, a
-distance ``L`` behind the cavitator.  Both are scaled by ``k_Rc`` for the paper's
-+-20 % cavity perturbations.
+distance ``L`` behind the cavitator, from plain floats (this module imports nothing of the
+package).  :func:`scv_plant.params.cavity` scales both by ``k_Rc`` for the paper's +-20 % cavity
+perturbations.
 
 References
 ----------
@@ -15,12 +16,9 @@ References
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .params import VehicleParams
-
-__all__ = ["CavityShape", "logvinovich", "cavity"]
+__all__ = ["CavityShape", "logvinovich"]
 
 
 class CavityShape(NamedTuple):
@@ -99,26 +97,3 @@ def logvinovich(Rn: float, sigma: float, Cx0: float, V: float, L: float) -> Cavi
     Rc = Rk * math.sqrt(radicand)
     dRc = -(20.0 / 17.0) * ratio * V * a * (Rn * Rn / (Lc * Rc)) * abs(X) ** (23.0 / 17.0)
     return CavityShape(Rk, Lc, X, a, radicand, Rc, dRc)
-
-
-def cavity(p: "VehicleParams") -> tuple[float, float]:
-    """Cavity radius and its rate at the transom, scaled by ``p.k_Rc``.
-
-    Parameters
-    ----------
-    p : VehicleParams
-        Vehicle parameters.
-
-    Returns
-    -------
-    Rc : float
-        ``k_Rc * Rc(L)`` [m]; nominal 0.090175 m.
-    dRc : float
-        ``k_Rc * dRc(L)`` [m/s]; nominal -3.2965 m/s.
-
-    References
-    ----------
-    .. [1] Dzielski & Kurdila (2003); perturbation ``k_Rc`` as in the time-delay LPV paper.
-    """
-    shape = logvinovich(p.Rn, p.sigma, p.Cx0, p.V, p.L)
-    return p.k_Rc * shape.Rc, p.k_Rc * shape.dRc

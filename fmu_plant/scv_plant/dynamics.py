@@ -1,11 +1,12 @@
-"""Equations of motion, derived constants, gravity and trim.
+"""Equations of motion (the pure right-hand side) and trim.
 
 ::
 
     M [dw/dt; dq/dt] = A [w; q] + B [delta_f; delta_c] + F_grav + [1; L] F_p
     dz/dt = w - V theta,   dtheta/dt = q
 
-with the forces normalised by the mass unit ``m rho pi R^2 L`` (accelerations, m/s^2).
+with the forces normalised by the mass unit ``m rho pi R^2 L`` (accelerations, m/s^2).  The
+matrices ``M``, ``A``, ``B``, ``F_grav`` and the other derived constants are in :mod:`.params`.
 
 References
 ----------
@@ -17,127 +18,19 @@ References
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import numpy as np
 
-from .cavity import cavity
 from .errors import ParameterError
+from .params import VehicleParams
 from .planing import planing
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .params import VehicleParams
-
-__all__ = [
-    "PlantConstants", "build_constants", "mass_matrix", "damping_matrix", "input_matrix",
-    "gravity_force", "rhs", "trim_inputs", "trim_state",
-]
-
-
-def mass_matrix(p: "VehicleParams") -> np.ndarray:
-    """Normalised mass matrix ``M`` (2, 2) [-, m; m, m^2] (uses the corrected 11 R^2/60).
-
-    References
-    ----------
-    .. [1] Dzielski & Kurdila (2003); the paper's 11/16 R^2 is a typo.
-    """
-    L, R = p.L, p.R
-    return np.array([[7.0 / 9.0, 17.0 * L / 36.0],
-                     [17.0 * L / 36.0, 11.0 * R * R / 60.0 + 133.0 * L * L / 405.0]])
-
-
-def damping_matrix(p: "VehicleParams") -> np.ndarray:
-    """State matrix ``A`` (2, 2) acting on ``[w, q]`` [1/s, m/s; 1/s, m/s].
-
-    ``A(1,1) = -(1+n) C V/(m L)`` with ``p.cavitator_in_a11`` (default), else ``-n C V/(m L)``.
-    """
-    C, V, m, n, L = p.C, p.V, p.m, p.n, p.L
-    a11 = -((1.0 + n) if p.cavitator_in_a11 else n) / (m * L)
-    return C * V * np.array([[a11, -n / m + 7.0 / (9.0 * C)],
-                             [-n / m, -n * L / m + 17.0 * L / (36.0 * C)]])
-
-
-def input_matrix(p: "VehicleParams") -> np.ndarray:
-    """Input matrix ``B`` (2, 2) acting on ``[delta_f, delta_c]`` [m/s^2/rad; m^2/s^2/rad]."""
-    C, V, m, n, L = p.C, p.V, p.m, p.n, p.L
-    return C * V * V * np.array([[-n / (m * L), -1.0 / (m * L)], [-n / m, 0.0]])
-
-
-def gravity_force(p: "VehicleParams") -> np.ndarray:
-    """Gravity term ``F_grav = [7/9; 17 L/36] g`` (2,) [m/s^2; m^2/s^2].
-
-    ``M^-1 F_grav = [g, 0]``: gravity translates the vehicle and does not pitch it.
-    """
-    return np.array([7.0 / 9.0, 17.0 * p.L / 36.0]) * p.g
-
-
-@dataclass(frozen=True)
-class PlantConstants:
-    """Derived constants used by the right-hand side (all SI, see :func:`build_constants`)."""
-
-    L: float
-    V: float
-    inv_V: float
-    inv_R: float
-    Rc: float
-    dRc: float
-    gap: float
-    """``Rc - R`` [m]: free clearance between transom and cavity wall."""
-    R_rel: float
-    """``R' = (Rc - R)/R`` [-]."""
-    K: float
-    """``V^2/(m L)`` [1/s^2]."""
-    M: np.ndarray
-    A: np.ndarray
-    B: np.ndarray
-    F_grav: np.ndarray
-    MiA: np.ndarray
-    """``M^-1 A`` (2, 2)."""
-    MiB: np.ndarray
-    """``M^-1 B`` (2, 2)."""
-    e: np.ndarray
-    """``M^-1 [1; L]`` (2,)."""
-    MiF: np.ndarray
-    """``M^-1 F_grav`` (2,) (= ``[g, 0]`` up to rounding)."""
-    A4: np.ndarray
-    """Open-loop (no contact) state matrix (4, 4) on ``[z, w, theta, q]``."""
-    a: tuple[float, float, float, float]
-    """``M^-1 A`` as plain floats ``(a11, a12, a21, a22)``."""
-    b: tuple[float, float, float, float]
-    """``M^-1 B`` as plain floats ``(b11, b12, b21, b22)``."""
-    e1: float
-    e2: float
-    g1: float
-    """``(M^-1 F_grav)[0]`` [m/s^2]."""
-    g2: float
-    """``(M^-1 F_grav)[1]`` [rad/s^2] (0 up to rounding)."""
-
-
-def build_constants(p: "VehicleParams") -> PlantConstants:
-    """Compute all derived constants of valid parameters ``p`` (no validation here)."""
-    Rc, dRc = cavity(p)
-    M, A, B, Fg = mass_matrix(p), damping_matrix(p), input_matrix(p), gravity_force(p)
-    Mi = np.linalg.inv(M)
-    MiA, MiB = Mi @ A, Mi @ B
-    e = Mi @ np.array([1.0, p.L])
-    MiF = Mi @ Fg
-    A4 = np.array([[0.0, 1.0, -p.V, 0.0],
-                   [0.0, MiA[0, 0], 0.0, MiA[0, 1]],
-                   [0.0, 0.0, 0.0, 1.0],
-                   [0.0, MiA[1, 0], 0.0, MiA[1, 1]]])
-    gap = Rc - p.R
-    return PlantConstants(
-        L=float(p.L), V=float(p.V), inv_V=1.0 / p.V, inv_R=1.0 / p.R, Rc=Rc, dRc=dRc, gap=gap,
-        R_rel=gap / p.R, K=p.V * p.V / (p.m * p.L), M=M, A=A, B=B, F_grav=Fg, MiA=MiA,
-        MiB=MiB, e=e, MiF=MiF, A4=A4, a=tuple(MiA.ravel().tolist()),
-        b=tuple(MiB.ravel().tolist()), e1=float(e[0]), e2=float(e[1]), g1=float(MiF[0]),
-        g2=float(MiF[1]),
-    )
+__all__ = ["rhs", "trim_inputs", "trim_state"]
 
 
 def rhs(t: float, x: Sequence[float], x_delayed: Sequence[float], u: Sequence[float],
-        p: "VehicleParams") -> np.ndarray:
+        p: VehicleParams) -> np.ndarray:
     """Right-hand side ``dx/dt`` of the delay-differential equations (pure function).
 
     Parameters
@@ -169,7 +62,7 @@ def rhs(t: float, x: Sequence[float], x_delayed: Sequence[float], u: Sequence[fl
     return np.array([x[1] - k.V * x[2], acc[0], x[3], acc[1]])
 
 
-def trim_inputs(p: "VehicleParams") -> np.ndarray:
+def trim_inputs(p: VehicleParams) -> np.ndarray:
     """Inputs holding ``w = q = theta = 0`` against gravity inside the cavity.
 
     Solves ``B u = -F_grav``.
@@ -194,6 +87,6 @@ def trim_inputs(p: "VehicleParams") -> np.ndarray:
     return np.linalg.solve(k.B, -k.F_grav)
 
 
-def trim_state(p: "VehicleParams", z: float = 0.0) -> np.ndarray:
+def trim_state(p: VehicleParams, z: float = 0.0) -> np.ndarray:
     """Trimmed state ``[z, 0, 0, 0]`` (4,) at depth ``z`` [m] (an equilibrium with trim inputs)."""
     return np.array([float(z), 0.0, 0.0, 0.0])

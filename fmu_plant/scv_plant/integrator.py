@@ -22,15 +22,13 @@ References
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
 import numpy as np
 
 from .dynamics import rhs
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .history import DelayBuffer
-    from .params import VehicleParams
+from .history import DelayBuffer
+from .params import VehicleParams
 
 __all__ = ["substep_count", "rk4_step", "reference_substeps"]
 
@@ -86,7 +84,7 @@ def rk4_step(f: Callable[[float, np.ndarray], np.ndarray], t: float, x: np.ndarr
     return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def reference_substeps(p: "VehicleParams", buf: "DelayBuffer", x: np.ndarray, u: np.ndarray,
+def reference_substeps(p: VehicleParams, buf: DelayBuffer, x: np.ndarray, u: np.ndarray,
                        times: np.ndarray, dt: float) -> np.ndarray:
     """Straightforward RK4 over the knots ``times`` (numpy, :func:`rhs` at every stage).
 

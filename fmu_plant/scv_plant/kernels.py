@@ -20,14 +20,12 @@ References
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from .history import UniformWindow
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .dynamics import PlantConstants
+from .params import PlantConstants
 
 __all__ = ["CONTACT_MARGIN", "LinearChunk", "contact_loop"]
 
@@ -61,7 +59,7 @@ class LinearChunk:
         delayed ``z`` of each screening row.
     """
 
-    def __init__(self, k: "PlantConstants", m: int, dt: float, tau: float) -> None:
+    def __init__(self, k: PlantConstants, m: int, dt: float, tau: float) -> None:
         At = np.zeros((6, 6))
         At[:4, :4] = k.A4
         At[1, 4] = At[3, 5] = 1.0
@@ -111,7 +109,7 @@ class LinearChunk:
         return out[:a].reshape(self.m, 4), out[a:b].reshape(self.m + 1, 3), out[b:]
 
 
-def contact_loop(k: "PlantConstants", x: Sequence[float], dt: float, cw: float, cq: float,
+def contact_loop(k: PlantConstants, x: Sequence[float], dt: float, cw: float, cq: float,
                  delayed: np.ndarray) -> tuple[list[tuple[float, float, float, float]],
                                                list[tuple[float, float, float]]]:
     """Plain-float RK4 with the full planing force over ``(len(delayed) - 1)//2`` substeps.

@@ -19,14 +19,12 @@ References
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple, Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
+from .params import VehicleParams
 from .planing import BOTTOM, INSIDE, gamma1, planing
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .params import VehicleParams
 
 __all__ = ["LPVMatrices", "scheduling", "lpv_matrices", "PI1_BOX", "PI3_BOX"]
 
@@ -55,7 +53,7 @@ class LPVMatrices(NamedTuple):
 
 
 def scheduling(x: Sequence[float], x_delayed: Sequence[float],
-               p: "VehicleParams") -> tuple[float, float]:
+               p: VehicleParams) -> tuple[float, float]:
     """Scheduling parameters ``(pi1, pi3)`` at the current and delayed state.
 
     Parameters
@@ -80,7 +78,7 @@ def scheduling(x: Sequence[float], x_delayed: Sequence[float],
     return pi1, pi1 * gamma2 / pl.Delta
 
 
-def lpv_matrices(p: "VehicleParams", pi1: float, pi3: float) -> LPVMatrices:
+def lpv_matrices(p: VehicleParams, pi1: float, pi3: float) -> LPVMatrices:
     """Time-delay LPV matrices ``A(pi), A_d(pi), B`` of the spec (gravity excluded).
 
     Parameters

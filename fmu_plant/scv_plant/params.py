@@ -1,4 +1,8 @@
-"""Vehicle parameters of the supercavitating-vehicle benchmark and their validation.
+"""Vehicle parameters of the supercavitating-vehicle benchmark, their validation and the
+constants derived from them (cavity at the transom, matrices, gains).
+
+Everything here depends on the parameters alone; the sub-models (:mod:`.planing`,
+:mod:`.dynamics`, :mod:`.lpv`) import this module and none of them is imported by it.
 
 References
 ----------
@@ -14,15 +18,16 @@ import math
 import numbers
 from dataclasses import dataclass, fields
 from functools import cached_property
-from typing import TYPE_CHECKING
+
+import numpy as np
 
 from .cavity import logvinovich
 from .errors import ParameterError
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .dynamics import PlantConstants
-
-__all__ = ["VehicleParams"]
+__all__ = [
+    "VehicleParams", "PlantConstants", "build_constants", "cavity", "mass_matrix",
+    "damping_matrix", "input_matrix", "gravity_force",
+]
 
 # (field, must be > 0 (True) or >= 0 (False), unit, meaning) of the float parameters
 _FLOAT_RULES: tuple[tuple[str, bool, str, str], ...] = (
@@ -93,7 +98,7 @@ class VehicleParams:
         return 0.5 * self.Cx * (self.Rn / self.R) ** 2
 
     @cached_property
-    def constants(self) -> "PlantConstants":
+    def constants(self) -> PlantConstants:
         """All derived constants (cavity, matrices, gains), computed once per instance.
 
         Raises
@@ -102,8 +107,6 @@ class VehicleParams:
             If :meth:`problems` is not empty.
         """
         self.validate()
-        from .dynamics import build_constants
-
         return build_constants(self)
 
     # ------------------------------------------------------------------ validation
@@ -158,7 +161,7 @@ class VehicleParams:
                 )
         return out
 
-    def validate(self) -> "VehicleParams":
+    def validate(self) -> VehicleParams:
         """Raise :class:`ParameterError` listing every problem; return ``self`` if none."""
         probs = self.problems()
         if probs:
@@ -168,3 +171,128 @@ class VehicleParams:
     def as_dict(self) -> dict[str, float | bool]:
         """Field values by name (for logging and serialisation)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+# ---------------------------------------------------------------------- derived constants
+def cavity(p: VehicleParams) -> tuple[float, float]:
+    """Cavity radius and its rate at the transom, scaled by ``p.k_Rc``.
+
+    Parameters
+    ----------
+    p : VehicleParams
+        Vehicle parameters.
+
+    Returns
+    -------
+    Rc : float
+        ``k_Rc * Rc(L)`` [m]; nominal 0.090175 m.
+    dRc : float
+        ``k_Rc * dRc(L)`` [m/s]; nominal -3.2965 m/s.
+
+    References
+    ----------
+    .. [1] Dzielski & Kurdila (2003); perturbation ``k_Rc`` as in the time-delay LPV paper.
+    """
+    shape = logvinovich(p.Rn, p.sigma, p.Cx0, p.V, p.L)
+    return p.k_Rc * shape.Rc, p.k_Rc * shape.dRc
+
+
+def mass_matrix(p: VehicleParams) -> np.ndarray:
+    """Normalised mass matrix ``M`` (2, 2) [-, m; m, m^2] (uses the corrected 11 R^2/60).
+
+    References
+    ----------
+    .. [1] Dzielski & Kurdila (2003); the paper's 11/16 R^2 is a typo.
+    """
+    L, R = p.L, p.R
+    return np.array([[7.0 / 9.0, 17.0 * L / 36.0],
+                     [17.0 * L / 36.0, 11.0 * R * R / 60.0 + 133.0 * L * L / 405.0]])
+
+
+def damping_matrix(p: VehicleParams) -> np.ndarray:
+    """State matrix ``A`` (2, 2) acting on ``[w, q]`` [1/s, m/s; 1/s, m/s].
+
+    ``A(1,1) = -(1+n) C V/(m L)`` with ``p.cavitator_in_a11`` (default), else ``-n C V/(m L)``.
+    """
+    C, V, m, n, L = p.C, p.V, p.m, p.n, p.L
+    a11 = -((1.0 + n) if p.cavitator_in_a11 else n) / (m * L)
+    return C * V * np.array([[a11, -n / m + 7.0 / (9.0 * C)],
+                             [-n / m, -n * L / m + 17.0 * L / (36.0 * C)]])
+
+
+def input_matrix(p: VehicleParams) -> np.ndarray:
+    """Input matrix ``B`` (2, 2) acting on ``[delta_f, delta_c]`` [m/s^2/rad; m^2/s^2/rad]."""
+    C, V, m, n, L = p.C, p.V, p.m, p.n, p.L
+    return C * V * V * np.array([[-n / (m * L), -1.0 / (m * L)], [-n / m, 0.0]])
+
+
+def gravity_force(p: VehicleParams) -> np.ndarray:
+    """Gravity term ``F_grav = [7/9; 17 L/36] g`` (2,) [m/s^2; m^2/s^2].
+
+    ``M^-1 F_grav = [g, 0]``: gravity translates the vehicle and does not pitch it.
+    """
+    return np.array([7.0 / 9.0, 17.0 * p.L / 36.0]) * p.g
+
+
+@dataclass(frozen=True)
+class PlantConstants:
+    """Derived constants used by the right-hand side (all SI, see :func:`build_constants`)."""
+
+    L: float
+    V: float
+    inv_V: float
+    inv_R: float
+    Rc: float
+    dRc: float
+    gap: float
+    """``Rc - R`` [m]: free clearance between transom and cavity wall."""
+    R_rel: float
+    """``R' = (Rc - R)/R`` [-]."""
+    K: float
+    """``V^2/(m L)`` [1/s^2]."""
+    M: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    F_grav: np.ndarray
+    MiA: np.ndarray
+    """``M^-1 A`` (2, 2)."""
+    MiB: np.ndarray
+    """``M^-1 B`` (2, 2)."""
+    e: np.ndarray
+    """``M^-1 [1; L]`` (2,)."""
+    MiF: np.ndarray
+    """``M^-1 F_grav`` (2,) (= ``[g, 0]`` up to rounding)."""
+    A4: np.ndarray
+    """Open-loop (no contact) state matrix (4, 4) on ``[z, w, theta, q]``."""
+    a: tuple[float, float, float, float]
+    """``M^-1 A`` as plain floats ``(a11, a12, a21, a22)``."""
+    b: tuple[float, float, float, float]
+    """``M^-1 B`` as plain floats ``(b11, b12, b21, b22)``."""
+    e1: float
+    e2: float
+    g1: float
+    """``(M^-1 F_grav)[0]`` [m/s^2]."""
+    g2: float
+    """``(M^-1 F_grav)[1]`` [rad/s^2] (0 up to rounding)."""
+
+
+def build_constants(p: VehicleParams) -> PlantConstants:
+    """Compute all derived constants of valid parameters ``p`` (no validation here)."""
+    Rc, dRc = cavity(p)
+    M, A, B, Fg = mass_matrix(p), damping_matrix(p), input_matrix(p), gravity_force(p)
+    Mi = np.linalg.inv(M)
+    MiA, MiB = Mi @ A, Mi @ B
+    e = Mi @ np.array([1.0, p.L])
+    MiF = Mi @ Fg
+    A4 = np.array([[0.0, 1.0, -p.V, 0.0],
+                   [0.0, MiA[0, 0], 0.0, MiA[0, 1]],
+                   [0.0, 0.0, 0.0, 1.0],
+                   [0.0, MiA[1, 0], 0.0, MiA[1, 1]]])
+    gap = Rc - p.R
+    return PlantConstants(
+        L=float(p.L), V=float(p.V), inv_V=1.0 / p.V, inv_R=1.0 / p.R, Rc=Rc, dRc=dRc, gap=gap,
+        R_rel=gap / p.R, K=p.V * p.V / (p.m * p.L), M=M, A=A, B=B, F_grav=Fg, MiA=MiA,
+        MiB=MiB, e=e, MiF=MiF, A4=A4, a=tuple(MiA.ravel().tolist()),
+        b=tuple(MiB.ravel().tolist()), e1=float(e[0]), e2=float(e[1]), g1=float(MiF[0]),
+        g2=float(MiF[1]),
+    )

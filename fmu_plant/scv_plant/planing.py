@@ -15,10 +15,9 @@ References
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple, Sequence
+from typing import NamedTuple, Sequence
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .params import VehicleParams
+from .params import VehicleParams
 
 __all__ = ["Planing", "gamma1", "planing", "BOTTOM", "TOP", "INSIDE"]
 
@@ -73,7 +72,7 @@ def gamma1(h_imm: float, R_rel: float) -> float:
     return (1.0 + h_imm) / (1.0 + 2.0 * h_imm) * (1.0 - r * r)
 
 
-def planing(x: Sequence[float], x_delayed: Sequence[float], p: "VehicleParams") -> Planing:
+def planing(x: Sequence[float], x_delayed: Sequence[float], p: VehicleParams) -> Planing:
     """Planing force with memory effect (corrected contact conditions and force).
 
     Parameters

@@ -25,7 +25,6 @@ from typing import Sequence
 
 import numpy as np
 
-from . import state as _state
 from .errors import InputError, ParameterError, PlantError
 from .history import DelayBuffer, UniformWindow
 from .integrator import reference_substeps, substep_count
@@ -33,6 +32,7 @@ from .kernels import CONTACT_MARGIN, LinearChunk, contact_loop
 from .lpv import scheduling
 from .params import VehicleParams
 from .planing import planing
+from .state import Snapshot, config_vector, pack, unpack
 
 __all__ = ["PlantOutputs", "PlantSimulator", "MAX_SUBSTEPS"]
 
@@ -185,13 +185,25 @@ class PlantSimulator:
         """The delay history (read only by convention)."""
         return self._buf
 
+    def _config(self) -> np.ndarray:
+        return config_vector(self.p, self.dt, self.t0, self.x0.tolist(), self.u_limit)
+
     def get_state(self) -> bytes:
         """Full state (time, x, delay buffer, counters) as bytes; see :mod:`scv_plant.state`."""
-        return _state.pack(self)
+        buf = self._buf
+        s, e = buf.first_needed(self.time - self._tau - self.dt), buf.end  # older: never read
+        H = buf.H
+        return pack(self._config(), Snapshot(
+            self._t_anchor, self._h, self._k, self._x, self.n_linear, self.n_contact,
+            self._uni_t, self._uni_dts, buf.T[s:e], H[s:e, 0:3], H[s:e, 3:6], H[s:e, 6:9]))
 
     def set_state(self, b: bytes) -> None:
         """Restore a state from :meth:`get_state`; raises ``StateError`` (a PlantError)."""
-        _state.unpack_into(self, b)
+        s = unpack(b, self._config(), self.t0, self.dt)
+        self._buf.load(s.T, s.Y, s.DR, s.DL)
+        self._t_anchor, self._h, self._k, self._x = s.t_anchor, s.h, s.k, s.x
+        self.n_linear, self.n_contact, self._uni_t, self._uni_dts = (
+            s.n_linear, s.n_contact, s.uni_t, s.uni_dts)
 
     # ------------------------------------------------------------------ stepping
     def _check_input(self, u: Sequence[float], h: float) -> tuple[float, float, float]:
