@@ -23,13 +23,14 @@ from .params import (
     PlantConstants, VehicleParams, cavity, damping_matrix, gravity_force, input_matrix,
     mass_matrix,
 )
-from .planing import BOTTOM, INSIDE, TOP, Planing, gamma1, planing
+from .planing import BOTTOM, INSIDE, TOP, Planing, gamma1, planing, planing_force
 from .simulator import PlantOutputs, PlantSimulator
 
 __all__ = [
     "VehicleParams", "PlantSimulator", "PlantOutputs", "PlantError", "ParameterError",
     "InputError", "StateError", "trim_inputs", "trim_state", "cavity", "logvinovich", "planing",
-    "Planing", "gamma1", "rhs", "lpv_matrices", "LPVMatrices", "scheduling",
-    "mass_matrix", "damping_matrix", "input_matrix", "gravity_force", "PlantConstants", "DelayBuffer",
-    "hermite", "rk4_step", "substep_count", "BOTTOM", "TOP", "INSIDE", "PI1_BOX", "PI3_BOX",
+    "planing_force", "Planing", "gamma1", "rhs", "lpv_matrices", "LPVMatrices", "scheduling",
+    "mass_matrix", "damping_matrix", "input_matrix", "gravity_force", "PlantConstants",
+    "DelayBuffer", "hermite", "rk4_step", "substep_count", "BOTTOM", "TOP", "INSIDE", "PI1_BOX",
+    "PI3_BOX",
 ]

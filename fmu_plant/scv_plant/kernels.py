@@ -8,7 +8,7 @@ chunk costs one small matrix-vector product.  It is *RK4 itself* (not ``expm``),
 to the stage-by-stage scheme up to rounding, and it is used only after checking that no stage
 state and no knot of the chunk is within :data:`CONTACT_MARGIN` of the cavity wall.  Otherwise
 the chunk continues, from the first substep that touches, with :func:`contact_loop`, plain-float
-RK4 with the full planing force.
+RK4 with the full planing force of :func:`scv_plant.planing.planing_force` at every stage.
 
 References
 ----------
@@ -26,6 +26,7 @@ import numpy as np
 
 from .history import UniformWindow
 from .params import PlantConstants
+from .planing import PlaningForce, delayed_angles, planing_force
 
 __all__ = ["CONTACT_MARGIN", "LinearChunk", "contact_loop"]
 
@@ -109,14 +110,18 @@ class LinearChunk:
         return out[:a].reshape(self.m, 4), out[a:b].reshape(self.m + 1, 3), out[b:]
 
 
+Knots = list[tuple[float, float, float, float]]
+Derivatives = list[tuple[float, float, float]]
+
+
 def contact_loop(k: PlantConstants, x: Sequence[float], dt: float, cw: float, cq: float,
-                 delayed: np.ndarray) -> tuple[list[tuple[float, float, float, float]],
-                                               list[tuple[float, float, float]]]:
+                 delayed: np.ndarray, force: PlaningForce | None = None,
+                 ) -> tuple[Knots, Derivatives]:
     """Plain-float RK4 with the full planing force over ``(len(delayed) - 1)//2`` substeps.
 
-    The planing force of :func:`scv_plant.planing.planing` is inlined: same force, with
-    ``gamma1`` rewritten in ``a = |Delta|`` (``h' + R' = a/R``, ``R'/(h'+R') = (Rc-R)/a``) and
-    the delayed part of the planing angle, ``(w(t-tau) -+ dRc)/V - theta(t-tau)``, precomputed.
+    Every stage evaluates the planing force through :func:`scv_plant.planing.planing_force`,
+    with the delayed parts of the planing angle (:func:`~scv_plant.planing.delayed_angles`)
+    computed once for all stage times.
 
     Parameters
     ----------
@@ -129,6 +134,8 @@ def contact_loop(k: PlantConstants, x: Sequence[float], dt: float, cw: float, cq
         Constant accelerations ``M^-1 (B u + F_grav)`` [m/s^2, rad/s^2].
     delayed : numpy.ndarray, shape (2m+1, 3)
         Delayed ``[z, w, theta]`` at the stage times ``t0 + j dt/2 - tau``, ``j = 0..2m``.
+    force : callable, optional
+        ``planing_force(k)``, if the caller keeps one (saves building it).
 
     Returns
     -------
@@ -137,58 +144,42 @@ def contact_loop(k: PlantConstants, x: Sequence[float], dt: float, cw: float, cq
     D : list of tuple, length m+1
         ``d(z, w, theta)/dt`` at knots 0..m.
     """
-    L, V, gap, mK = k.L, k.V, k.gap, -k.K
-    # with a = |Delta| in contact: h' + R' = a/R, so gamma1 = (a + c1)/(2a + c2) (1 - gap^2/a^2)
-    R = k.gap / k.R_rel
-    mgap, c1, c2, g2 = -gap, R - gap, R - 2.0 * gap, gap * gap
+    fp = force or planing_force(k)
+    L, V = k.L, k.V
     a11, a12, a21, a22 = k.a
     e1, e2 = k.e1, k.e2
     zd = delayed[:, 0].tolist()
-    ab = ((delayed[:, 1] - k.dRc) * k.inv_V - delayed[:, 2]).tolist()
-    at = ((delayed[:, 1] + k.dRc) * k.inv_V - delayed[:, 2]).tolist()
+    ab, at = (a.tolist() for a in delayed_angles(delayed[:, 1], delayed[:, 2], k))
     z, w, th, q = x
     half, sixth = 0.5 * dt, dt / 6.0
-    d = z + L * th - zd[0]
-    if d > gap:
-        f = mK * (d + c1) / (d + d + c2) * (1.0 - g2 / (d * d)) * (th + ab[0])
-    elif d < mgap:
-        f = mK * (c1 - d) / (c2 - d - d) * (1.0 - g2 / (d * d)) * (th + at[0])
-    else:
-        f = 0.0
-    dz, dw, dq = w - V * th, a11 * w + a12 * q + cw + e1 * f, a21 * w + a22 * q + cq + e2 * f
-    X: list[tuple[float, float, float, float]] = []
-    D: list[tuple[float, float, float]] = [(dz, dw, q)]
+    f = fp(z + L * th - zd[0], th, ab[0], at[0])[0]
+    dz = w - V * th
+    dw = a11 * w + a12 * q + cw + e1 * f
+    dq = a21 * w + a22 * q + cq + e2 * f
+    X: Knots = []
+    D: Derivatives = [(dz, dw, q)]
     for j in range(1, len(zd) - 1, 2):
-        z2, w2, t2, q2 = z + half * dz, w + half * dw, th + half * q, q + half * dq
-        d = z2 + L * t2 - zd[j]
-        if d > gap:
-            f = mK * (d + c1) / (d + d + c2) * (1.0 - g2 / (d * d)) * (t2 + ab[j])
-        elif d < mgap:
-            f = mK * (c1 - d) / (c2 - d - d) * (1.0 - g2 / (d * d)) * (t2 + at[j])
-        else:
-            f = 0.0
+        z2 = z + half * dz
+        w2 = w + half * dw
+        t2 = th + half * q
+        q2 = q + half * dq
+        f = fp(z2 + L * t2 - zd[j], t2, ab[j], at[j])[0]
         dz2 = w2 - V * t2
         dw2 = a11 * w2 + a12 * q2 + cw + e1 * f
         dq2 = a21 * w2 + a22 * q2 + cq + e2 * f
-        z3, w3, t3, q3 = z + half * dz2, w + half * dw2, th + half * q2, q + half * dq2
-        d = z3 + L * t3 - zd[j]
-        if d > gap:
-            f = mK * (d + c1) / (d + d + c2) * (1.0 - g2 / (d * d)) * (t3 + ab[j])
-        elif d < mgap:
-            f = mK * (c1 - d) / (c2 - d - d) * (1.0 - g2 / (d * d)) * (t3 + at[j])
-        else:
-            f = 0.0
+        z3 = z + half * dz2
+        w3 = w + half * dw2
+        t3 = th + half * q2
+        q3 = q + half * dq2
+        f = fp(z3 + L * t3 - zd[j], t3, ab[j], at[j])[0]
         dz3 = w3 - V * t3
         dw3 = a11 * w3 + a12 * q3 + cw + e1 * f
         dq3 = a21 * w3 + a22 * q3 + cq + e2 * f
-        z4, w4, t4, q4 = z + dt * dz3, w + dt * dw3, th + dt * q3, q + dt * dq3
-        d = z4 + L * t4 - zd[j + 1]
-        if d > gap:
-            f = mK * (d + c1) / (d + d + c2) * (1.0 - g2 / (d * d)) * (t4 + ab[j + 1])
-        elif d < mgap:
-            f = mK * (c1 - d) / (c2 - d - d) * (1.0 - g2 / (d * d)) * (t4 + at[j + 1])
-        else:
-            f = 0.0
+        z4 = z + dt * dz3
+        w4 = w + dt * dw3
+        t4 = th + dt * q3
+        q4 = q + dt * dq3
+        f = fp(z4 + L * t4 - zd[j + 1], t4, ab[j + 1], at[j + 1])[0]
         dz4 = w4 - V * t4
         dw4 = a11 * w4 + a12 * q4 + cw + e1 * f
         dq4 = a21 * w4 + a22 * q4 + cq + e2 * f
@@ -196,14 +187,10 @@ def contact_loop(k: PlantConstants, x: Sequence[float], dt: float, cw: float, cq
         w = w + sixth * (dw + 2.0 * dw2 + 2.0 * dw3 + dw4)
         th = th + sixth * (q + 2.0 * q2 + 2.0 * q3 + q4)
         q = q + sixth * (dq + 2.0 * dq2 + 2.0 * dq3 + dq4)
-        d = z + L * th - zd[j + 1]
-        if d > gap:
-            f = mK * (d + c1) / (d + d + c2) * (1.0 - g2 / (d * d)) * (th + ab[j + 1])
-        elif d < mgap:
-            f = mK * (c1 - d) / (c2 - d - d) * (1.0 - g2 / (d * d)) * (th + at[j + 1])
-        else:
-            f = 0.0
-        dz, dw, dq = w - V * th, a11 * w + a12 * q + cw + e1 * f, a21 * w + a22 * q + cq + e2 * f
+        f = fp(z + L * th - zd[j + 1], th, ab[j + 1], at[j + 1])[0]
+        dz = w - V * th
+        dw = a11 * w + a12 * q + cw + e1 * f
+        dq = a21 * w + a22 * q + cq + e2 * f
         X.append((z, w, th, q))
         D.append((dz, dw, q))
     return X, D

@@ -24,7 +24,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from .params import VehicleParams
-from .planing import BOTTOM, INSIDE, gamma1, planing
+from .planing import BOTTOM, INSIDE, PlaningForce, planing_force
 
 __all__ = ["LPVMatrices", "scheduling", "lpv_matrices", "PI1_BOX", "PI3_BOX"]
 
@@ -52,8 +52,8 @@ class LPVMatrices(NamedTuple):
     B: np.ndarray
 
 
-def scheduling(x: Sequence[float], x_delayed: Sequence[float],
-               p: VehicleParams) -> tuple[float, float]:
+def scheduling(x: Sequence[float], x_delayed: Sequence[float], p: VehicleParams,
+               force: PlaningForce | None = None) -> tuple[float, float]:
     """Scheduling parameters ``(pi1, pi3)`` at the current and delayed state.
 
     Parameters
@@ -63,19 +63,27 @@ def scheduling(x: Sequence[float], x_delayed: Sequence[float],
     x_delayed : array_like, shape (3,)
         ``[z, w, theta]`` at ``t - tau``.
     p : VehicleParams
+    force : callable, optional
+        ``planing_force(p.constants)``, if the caller keeps one.
 
     Returns
     -------
     pi1, pi3 : float
         [1/s^2], both >= 0 in contact and exactly 0 inside the cavity.
+
+    Notes
+    -----
+    ``F_p`` is linear in the planing angle, so ``pi1 = V^2 gamma1/(m L)`` is minus the force of
+    :func:`~scv_plant.planing.planing_force` at unit angle (``theta = 1``, delayed angles 0).
     """
     k = p.constants
-    pl = planing(x, x_delayed, p)
-    if pl.contact == INSIDE:
+    delta = float(x[0]) + k.L * float(x[2]) - float(x_delayed[0])
+    f_unit, contact = (force or planing_force(k))(delta, 1.0, 0.0, 0.0)
+    if contact == INSIDE:
         return 0.0, 0.0
-    pi1 = k.K * gamma1(pl.h_imm, k.R_rel)
-    gamma2 = (-k.dRc if pl.contact == BOTTOM else k.dRc) * k.inv_V
-    return pi1, pi1 * gamma2 / pl.Delta
+    pi1 = -f_unit
+    gamma2 = (-k.dRc if contact == BOTTOM else k.dRc) * k.inv_V
+    return pi1, pi1 * gamma2 / delta
 
 
 def lpv_matrices(p: VehicleParams, pi1: float, pi3: float) -> LPVMatrices:

@@ -31,7 +31,7 @@ from .integrator import reference_substeps, substep_count
 from .kernels import CONTACT_MARGIN, LinearChunk, contact_loop
 from .lpv import scheduling
 from .params import VehicleParams
-from .planing import planing
+from .planing import planing, planing_force
 from .state import Snapshot, config_vector, pack, unpack
 
 __all__ = ["PlantOutputs", "PlantSimulator", "MAX_SUBSTEPS"]
@@ -146,6 +146,7 @@ class PlantSimulator:
             raise ParameterError("invalid plant configuration: " + "; ".join(probs))
         self.p = p
         self._c = p.constants
+        self._force = planing_force(self._c)
         self.dt = float(dt)
         self.t0 = float(t0)
         self.x0 = np.array(x0, dtype=float)
@@ -349,7 +350,7 @@ class PlantSimulator:
         if ks:
             self._write(knots[i:i + ks], X[:ks, :3], D[:ks + 1], i > 0)
             x = tuple(X[ks - 1].tolist())
-        Xs, Ds = contact_loop(c, x, dts, cw, cq, delayed)
+        Xs, Ds = contact_loop(c, x, dts, cw, cq, delayed, self._force)
         Xa = np.array(Xs) if Xs else np.empty((0, 4))
         self._write(knots[i + ks:i + m], Xa[:, :3], np.array(Ds), i + ks > 0)
         self.n_contact += 1
@@ -377,8 +378,8 @@ class PlantSimulator:
         """Outputs at the current time with the current delayed values (never NaN)."""
         c, x = self._c, self._x
         xd = self.delayed()
-        pl = planing(x, xd, self.p)
-        pi1, pi3 = scheduling(x, xd, self.p)
+        pl = planing(x, xd, self.p, self._force)
+        pi1, pi3 = scheduling(x, xd, self.p, self._force)
         return PlantOutputs(
             z=x[0], w=x[1], theta=x[2], q=x[3], F_p=pl.F_p, contact=int(pl.contact), pi1=pi1,
             pi3=pi3, h_imm=pl.h_imm, alpha=pl.alpha, Rc=c.Rc, dRc=c.dRc, Delta=pl.Delta,

@@ -7,9 +7,10 @@ import pytest
 
 from scv_plant import (
     BOTTOM, INSIDE, TOP, VehicleParams, cavity, gamma1, logvinovich, lpv_matrices, planing,
-    rhs, rk4_step, scheduling,
+    planing_force, rhs, rk4_step, scheduling,
 )
 from scv_plant.kernels import LinearChunk, contact_loop
+from scv_plant.planing import delayed_angles
 
 
 # ---------------------------------------------------------------------------- cavity
@@ -103,6 +104,30 @@ def test_lpv_identity_of_planing_force(k_Rc):
         assert pi1 >= 0.0 and pi3 >= 0.0
         lpv = -pi1 * (x[2] - xd[2] + xd[1] / p.V) - pi3 * (x[0] + p.L * x[2] - xd[0])
         assert lpv == pytest.approx(pl.F_p, rel=1e-11, abs=1e-11)
+
+
+@pytest.mark.parametrize("k_Rc", [1.0, 0.8])
+def test_one_planing_force_for_outputs_scheduling_and_stages(k_Rc):
+    """planing(), scheduling() and the RK4 kernels evaluate the one function, bit for bit."""
+    p = VehicleParams(k_Rc=k_Rc)
+    k, rng = p.constants, np.random.default_rng(3)
+    force = planing_force(k)
+    for x, xd in _random_contact_states(p, rng, 50):
+        pl = planing(x, xd, p)
+        a_bottom, a_top = delayed_angles(xd[1], xd[2], k)
+        assert (pl.F_p, pl.contact) == force(pl.Delta, x[2], a_bottom, a_top)
+        pi1, _ = scheduling(x, xd, p)
+        assert pi1 == -force(pl.Delta, 1.0, 0.0, 0.0)[0]
+        assert pl.F_p == -pi1 * pl.alpha       # F_p is linear in the planing angle, exactly
+        # the spec's form in h' (gamma1) agrees to rounding
+        assert pl.F_p == pytest.approx(-k.K * gamma1(pl.h_imm, k.R_rel) * pl.alpha, rel=1e-12)
+    # the kernel: its first knot derivative carries the same force
+    x, xd = next(iter(_random_contact_states(p, rng, 1)))
+    delayed = np.array([xd] * 3)
+    _, D = contact_loop(k, x, 1e-4, 0.0, 0.0, delayed)
+    f = planing(x, xd, p).F_p
+    a11, a12, _, _ = k.a
+    assert D[0][1] == a11 * x[1] + a12 * x[3] + 0.0 + k.e1 * f
 
 
 def test_lpv_matrices_reproduce_rhs_in_contact(nominal):
