@@ -22,6 +22,7 @@ Semantics
 from __future__ import annotations
 
 import math
+import operator
 
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
@@ -83,6 +84,7 @@ VARIABLES = (
 
 
 _REAL_OUTPUTS = tuple(v.name for v in VARIABLES if v.causality == "output" and v.kind == "Real")
+_real_outputs = operator.attrgetter(*_REAL_OUTPUTS)   # the values of all of them, in one call
 
 
 class SupercavPlant(Fmi2Slave):
@@ -98,6 +100,7 @@ class SupercavPlant(Fmi2Slave):
         super().__init__(**kwargs)
         self._sim = None
         self._substep_reported = False
+        self._h_checked = None   # the last communication step checked against dt
 
     def _params(self) -> "scv_plant.VehicleParams":
         return scv_plant.VehicleParams(
@@ -117,13 +120,17 @@ class SupercavPlant(Fmi2Slave):
         except scv_plant.PlantError as exc:
             return [str(exc)]
         self._substep_reported = False
+        self._h_checked = None
         self._publish()
         return []
 
     def _report_substep(self, h: float) -> None:
         """Warn once per instance when ``dt`` does not divide the communication step."""
+        if h == self._h_checked or self._substep_reported:
+            return                   # the same h as the last step: already checked
+        self._h_checked = h
         n = scv_plant.substep_count(h, self.dt)
-        if self._substep_reported or math.isclose(h / n, self.dt, rel_tol=1e-9):
+        if math.isclose(h / n, self.dt, rel_tol=1e-9):
             return
         self._substep_reported = True
         self.report(f"dt = {self.dt!r} s does not divide the communication step h = {h!r} s: "
@@ -132,14 +139,17 @@ class SupercavPlant(Fmi2Slave):
                     Fmi2Status.warning)
 
     def on_step(self, t: float, h: float):
+        # u and h are not checked here: the shim refused non-finite or out-of-range inputs at
+        # fmi2SetReal and h <= 0 at fmi2DoStep, and the core checks them again (the only check
+        # where no shim is in front: pythonfmu's win64 binary, docs/fmi-import.md#windows)
         self._report_substep(h)
         try:
             self._sim.step(u=(self.delta_f, self.delta_c), h=h)
         except scv_plant.PlantError as exc:
             return str(exc)
         self._publish()
-        bad = [n for n in _REAL_OUTPUTS if not math.isfinite(getattr(self, n))]
-        if bad:                      # never a NaN/inf output with fmi2OK
+        if not all(map(math.isfinite, _real_outputs(self))):   # never a NaN/inf output with fmi2OK
+            bad = [n for n in _REAL_OUTPUTS if not math.isfinite(getattr(self, n))]
             return (f"t={t + h:.6g}: outputs {', '.join(bad)} are not finite (the state left "
                     "the model's range); the step is discarded")
         return None
