@@ -25,14 +25,14 @@ from typing import Sequence
 
 import numpy as np
 
-from . import state as _state
 from .errors import InputError, ParameterError, PlantError
 from .history import DelayBuffer, UniformWindow
 from .integrator import reference_substeps, substep_count
 from .kernels import CONTACT_MARGIN, LinearChunk, contact_loop
 from .lpv import scheduling
 from .params import VehicleParams
-from .planing import planing
+from .planing import planing, planing_force
+from .state import Snapshot, config_vector, pack, unpack
 
 __all__ = ["PlantOutputs", "PlantSimulator", "MAX_SUBSTEPS"]
 
@@ -146,6 +146,7 @@ class PlantSimulator:
             raise ParameterError("invalid plant configuration: " + "; ".join(probs))
         self.p = p
         self._c = p.constants
+        self._force = planing_force(self._c)
         self.dt = float(dt)
         self.t0 = float(t0)
         self.x0 = np.array(x0, dtype=float)
@@ -185,13 +186,25 @@ class PlantSimulator:
         """The delay history (read only by convention)."""
         return self._buf
 
+    def _config(self) -> np.ndarray:
+        return config_vector(self.p, self.dt, self.t0, self.x0.tolist(), self.u_limit)
+
     def get_state(self) -> bytes:
         """Full state (time, x, delay buffer, counters) as bytes; see :mod:`scv_plant.state`."""
-        return _state.pack(self)
+        buf = self._buf
+        s, e = buf.first_needed(self.time - self._tau - self.dt), buf.end  # older: never read
+        H = buf.H
+        return pack(self._config(), Snapshot(
+            self._t_anchor, self._h, self._k, self._x, self.n_linear, self.n_contact,
+            self._uni_t, self._uni_dts, buf.T[s:e], H[s:e, 0:3], H[s:e, 3:6], H[s:e, 6:9]))
 
     def set_state(self, b: bytes) -> None:
         """Restore a state from :meth:`get_state`; raises ``StateError`` (a PlantError)."""
-        _state.unpack_into(self, b)
+        s = unpack(b, self._config(), self.t0, self.dt)
+        self._buf.load(s.T, s.Y, s.DR, s.DL)
+        self._t_anchor, self._h, self._k, self._x = s.t_anchor, s.h, s.k, s.x
+        self.n_linear, self.n_contact, self._uni_t, self._uni_dts = (
+            s.n_linear, s.n_contact, s.uni_t, s.uni_dts)
 
     # ------------------------------------------------------------------ stepping
     def _check_input(self, u: Sequence[float], h: float) -> tuple[float, float, float]:
@@ -337,7 +350,7 @@ class PlantSimulator:
         if ks:
             self._write(knots[i:i + ks], X[:ks, :3], D[:ks + 1], i > 0)
             x = tuple(X[ks - 1].tolist())
-        Xs, Ds = contact_loop(c, x, dts, cw, cq, delayed)
+        Xs, Ds = contact_loop(c, x, dts, cw, cq, delayed, self._force)
         Xa = np.array(Xs) if Xs else np.empty((0, 4))
         self._write(knots[i + ks:i + m], Xa[:, :3], np.array(Ds), i + ks > 0)
         self.n_contact += 1
@@ -365,8 +378,8 @@ class PlantSimulator:
         """Outputs at the current time with the current delayed values (never NaN)."""
         c, x = self._c, self._x
         xd = self.delayed()
-        pl = planing(x, xd, self.p)
-        pi1, pi3 = scheduling(x, xd, self.p)
+        pl = planing(x, xd, self.p, self._force)
+        pi1, pi3 = scheduling(x, xd, self.p, self._force)
         return PlantOutputs(
             z=x[0], w=x[1], theta=x[2], q=x[3], F_p=pl.F_p, contact=int(pl.contact), pi1=pi1,
             pi3=pi3, h_imm=pl.h_imm, alpha=pl.alpha, Rc=c.Rc, dRc=c.dRc, Delta=pl.Delta,
