@@ -125,8 +125,7 @@ def _assert_acyclic(package: Path) -> None:
 
 PACKAGES = [
     pytest.param("fmu_plant/scv_plant", id="scv_plant"),
-    pytest.param("fmu_controller/scv_qmm", id="scv_qmm", marks=pytest.mark.xfail(
-        strict=True, reason="cycle removed on another branch")),
+    pytest.param("fmu_controller/scv_qmm", id="scv_qmm"),
     pytest.param("orchestrator", id="orchestrator", marks=pytest.mark.xfail(
         strict=True, reason="cycle removed on another branch")),
 ]
