@@ -49,13 +49,45 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["lmi17", "lmi18", "lmi19", "psd_sqrt", "delay_basis", "delay_gain", "ScaledProblem"]
+__all__ = ["arrow", "lmi17_parts", "lmi17_diag", "lmi17", "lmi17_value", "lmi18_layout", "lmi18", "lmi19_layout",
+           "lmi19", "psd_sqrt", "delay_basis", "delay_gain", "ScaledProblem"]
 
 
 def psd_sqrt(M: np.ndarray) -> np.ndarray:
     """Symmetric square root of a symmetric positive semidefinite matrix."""
     lam, V = np.linalg.eigh(0.5 * (M + M.T))
     return (V * np.sqrt(np.clip(lam, 0.0, None))) @ V.T
+
+
+def arrow(border: list, diag: list, bmat, col) -> object:
+    """The block layout of (17): ``[[1, b_1', ..., b_n'], [b_1, D_1, 0, ...], ..., [b_n, 0, ..., D_n]]``.
+
+    Generic over numpy and cvxpy: ``bmat`` is ``np.block`` or ``cp.bmat``, ``col`` turns a
+    border vector into a column (``v.reshape(-1, 1)`` / ``cp.reshape(v, (n, 1))``).
+    """
+    first = [col(b) for b in border]
+    sizes = [D.shape[0] for D in diag]
+    rows = [[np.ones((1, 1))] + [c.T for c in first]]
+    for i, (ci, si) in enumerate(zip(first, sizes)):
+        rows.append([ci] + [diag[i] if j == i else np.zeros((si, sj))
+                            for j, sj in enumerate(sizes)])
+    return bmat(rows)
+
+
+def lmi17_parts(gamma, Q, W, qx, ru, m, rs: list) -> tuple[list, list]:
+    """Border and diagonal blocks of (17) in its row order (numpy or cvxpy operands).
+
+    Border ``[Q1h x(k), Rh u, m, r(k), ..., r(k-d+1)]``, diagonal ``[gamma I4, gamma I2, Q, W,
+    ..., W]`` (one ``W`` per delayed block). This is the only place where (17) is written:
+    :func:`lmi17` (certificate), :class:`ScaledProblem` (cvxpy) and the real-time shapes
+    (``realtime.py``) assemble it from here, :func:`lmi17_value` is its Schur complement.
+    """
+    return [qx, ru, m, *rs], lmi17_diag(gamma, Q, W, len(rs))
+
+
+def lmi17_diag(gamma, Q, W, d: int) -> list:
+    """Diagonal blocks of (17): ``[gamma I4, gamma I2, Q, W, ..., W]`` (``d`` times ``W``)."""
+    return [gamma * np.eye(4), gamma * np.eye(2), Q] + [W] * d
 
 
 def lmi17(gamma: float, u: np.ndarray, Q: np.ndarray, W: np.ndarray, xs: list[np.ndarray],
@@ -87,26 +119,68 @@ def lmi17(gamma: float, u: np.ndarray, Q: np.ndarray, W: np.ndarray, xs: list[np
     """
     d = len(xs) - 1
     Nb = np.eye(4) if Nb is None else Nb
-    r = Nb.shape[1]
     m = Phi @ xs[0] + Gd @ xs[d] + G @ u
-    col = np.concatenate([Q1h @ xs[0], Rh @ u, m] + [Nb.T @ x for x in xs[:d]])
-    n = col.size + 1
-    M = np.zeros((n, n))
-    M[0, 0] = 1.0
-    M[0, 1:] = col
-    M[1:, 0] = col
-    M[1:5, 1:5] = gamma * np.eye(4)
-    M[5:7, 5:7] = gamma * np.eye(2)
-    M[7:11, 7:11] = Q
-    for i in range(d):
-        j = 11 + r * i
-        M[j:j + r, j:j + r] = W
-    return M
+    border, diag = lmi17_parts(gamma, Q, W, Q1h @ xs[0], Rh @ u, m, [Nb.T @ x for x in xs[:d]])
+    return arrow(border, diag, np.block, lambda v: v.reshape(-1, 1))
+
+
+def lmi17_value(gamma: float, u: np.ndarray, Q: np.ndarray, W: np.ndarray,
+                xs: list[np.ndarray], current: tuple, Q1h: np.ndarray, Rh: np.ndarray,
+                Nb: np.ndarray) -> float:
+    """Schur complement value of (17): ``rho = b' D^-1 b`` over its border and diagonal blocks.
+
+    ``rho = x'Q1h Q1h x / gamma + u'Rh Rh u / gamma + m'Q^-1 m + sum_i r_i'W^-1 r_i`` with
+    ``m = Phi x(k) + Gd x(k-d) + G u``, ``r_i = Nb' x(k-i)``; for ``gamma I, Q, W > 0``, (17)
+    holds iff ``rho <= 1``, and the solution scaled by ``c > 0`` (``gamma, Q, W`` times ``c``)
+    satisfies it iff ``c >= rho``. With ``gamma = 1`` and a shape ``(Q0, W0)`` this is the
+    real-time mode's ``phi_S(u)`` (docs/realtime.md).
+
+    Parameters
+    ----------
+    gamma, u, Q, W, xs, Nb, Q1h, Rh
+        As :func:`lmi17`.
+    current : tuple of ndarray
+        Current discrete model ``(Phi, Gd, G)``.
+
+    Returns
+    -------
+    float
+        ``rho`` (at ``u = 0`` the operations, hence the bits, of the controller's
+        zero-deviation path).
+    """
+    d = len(xs) - 1
+    Phi, Gd, G = current
+    x0 = xs[0]
+    m = Phi @ x0 + Gd @ xs[d] + G @ u
+    rho = float(x0 @ (Q1h @ Q1h) @ x0) / gamma + float(u @ (Rh @ Rh) @ u) / gamma \
+        + float(m @ np.linalg.solve(Q, m))
+    for x in xs[:d]:
+        r = Nb.T @ x
+        rho += float(r @ np.linalg.solve(W, r))
+    return rho
 
 
 def delay_gain(Gd: np.ndarray, Nb: np.ndarray) -> np.ndarray:
     """``H`` with ``Gd = H Nb'`` (exact when the rows of ``Gd`` lie in the range of ``Nb``)."""
     return Gd @ Nb @ np.linalg.inv(Nb.T @ Nb)
+
+
+def lmi18_layout(gamma, Q, W, Y, A, B, H, N, Q1h, Rh, bmat) -> object:
+    """The block layout of (18'), generic over numpy (``np.block``) and cvxpy (``cp.bmat``).
+
+    ``A, B, H``: the vertex's ``Phi``, ``G`` and delay gain (``Gd = H N'``) in the coordinates
+    of ``Q, W, Y``; ``N``: the delay basis there. The only place where (18') is written.
+    """
+    r = N.shape[1]
+    AQ = A @ Q + B @ Y
+    Z4, Z4r, Zr, Z42, Zr2 = (np.zeros(s) for s in ((4, 4), (4, r), (r, r), (4, 2), (r, 2)))
+    return bmat([
+        [Q, Z4r, AQ.T, Q @ N, Q @ Q1h, Y.T @ Rh],
+        [Z4r.T, W, W @ H.T, Zr, Z4r.T, Zr2],
+        [AQ, H @ W, Q, Z4r, Z4, Z42],
+        [N.T @ Q, Zr, Z4r.T, W, Z4r.T, Zr2],
+        [Q1h @ Q, Z4r, Z4, Z4r, gamma * np.eye(4), Z42],
+        [Rh @ Y, Zr2.T, Z42.T, Zr2.T, Z42.T, gamma * np.eye(2)]])
 
 
 def lmi18(gamma: float, Q: np.ndarray, W: np.ndarray, Y: np.ndarray, Phi: np.ndarray,
@@ -118,22 +192,17 @@ def lmi18(gamma: float, Q: np.ndarray, W: np.ndarray, Y: np.ndarray, Phi: np.nda
     basis ``Nb`` the delayed blocks act on ``Nb' x`` (``A_d W -> H W``, ``Q -> Q Nb``).
     """
     Nb = np.eye(4) if Nb is None else Nb
-    r = Nb.shape[1]
-    H = delay_gain(Gd, Nb)
-    AQ = Phi @ Q + G @ Y
-    Z4, Z4r, Zr, Z42, Zr2 = (np.zeros(s) for s in ((4, 4), (4, r), (r, r), (4, 2), (r, 2)))
-    return np.block([
-        [Q, Z4r, AQ.T, Q @ Nb, Q @ Q1h, Y.T @ Rh],
-        [Z4r.T, W, W @ H.T, Zr, Z4r.T, Zr2],
-        [AQ, H @ W, Q, Z4r, Z4, Z42],
-        [Nb.T @ Q, Zr, Z4r.T, W, Z4r.T, Zr2],
-        [Q1h @ Q, Z4r, Z4, Z4r, gamma * np.eye(4), Z42],
-        [Rh @ Y, Zr2.T, Z42.T, Zr2.T, Z42.T, gamma * np.eye(2)]])
+    return lmi18_layout(gamma, Q, W, Y, Phi, G, delay_gain(Gd, Nb), Nb, Q1h, Rh, np.block)
+
+
+def lmi19_layout(X, Y, Q, bmat) -> object:
+    """The block layout of (19), ``[[X, Y], [Y', Q]]`` (numpy or cvxpy)."""
+    return bmat([[X, Y], [Y.T, Q]])
 
 
 def lmi19(X: np.ndarray, Y: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """Numeric matrix of (19), shape (6, 6)."""
-    return np.block([[X, Y], [Y.T, Q]])
+    return lmi19_layout(X, Y, Q, np.block)
 
 
 def delay_basis(Gds: list[np.ndarray], tol: float = 1e-9) -> np.ndarray:
@@ -208,35 +277,22 @@ class ScaledProblem:
         self.p_hi = cp.Parameter(2, name="u_hi")
         self.p_tail = cp.Parameter(2, nonneg=True, name="tail2")
         col = lambda v: cp.reshape(v, (v.shape[0], 1), order="F")  # noqa: E731
-        I2, I4 = np.eye(2), np.eye(4)
         m = self.p_free + self.p_G @ u
-        first = [col(self.p_qx), col(Rh @ u), col(m)] + [col(p) for p in self.p_r]
-        sizes = [4, 2, 4] + [r] * d
-        diag = [g * I4, g * I2, Q] + [W] * d
-        rows = [[np.ones((1, 1))] + [c.T for c in first]]
-        for i, (ci, si) in enumerate(zip(first, sizes)):
-            rows.append([ci] + [diag[i] if j == i else np.zeros((si, sj))
-                                for j, sj in enumerate(sizes)])
-        M17 = cp.bmat(rows)
+        self.M17 = M17 = arrow(*lmi17_parts(g, Q, W, self.p_qx, Rh @ u, m, self.p_r), cp.bmat,
+                               col)
         cons = [0.5 * (M17 + M17.T) >> 0]
-        Z4, Z4r, Zr, Z42, Zr2 = (np.zeros(s) for s in ((4, 4), (4, r), (r, r), (4, 2), (r, 2)))
+        self.M18 = []
         for Phi, Gd, G in vertices:
             As, Bs = Dx[:, None] * Phi * Di[None, :], Dx[:, None] * G
             Hs = (Dx[:, None] * Gd * Di[None, :]) @ Ns
-            AQ = As @ Q + Bs @ Y
-            M18 = cp.bmat([
-                [Q, Z4r, AQ.T, Q @ Ns, Q @ Q1h, Y.T @ Rh],
-                [Z4r.T, W, W @ Hs.T, Zr, Z4r.T, Zr2],
-                [AQ, Hs @ W, Q, Z4r, Z4, Z42],
-                [Ns.T @ Q, Zr, Z4r.T, W, Z4r.T, Zr2],
-                [Q1h @ Q, Z4r, Z4, Z4r, g * I4, Z42],
-                [Rh @ Y, Zr2.T, Z42.T, Zr2.T, Z42.T, g * I2]])
+            M18 = lmi18_layout(g, Q, W, Y, As, Bs, Hs, Ns, Q1h, Rh, cp.bmat)
+            self.M18.append(M18)
             cons.append(0.5 * (M18 + M18.T) >> 0)
-        M19 = cp.bmat([[X, Y], [Y.T, Q]])
+        self.M19 = M19 = lmi19_layout(X, Y, Q, cp.bmat)
         cons += [0.5 * (M19 + M19.T) >> 0, cp.diag(X) <= self.p_tail,
                  u >= self.p_lo, u <= self.p_hi]
         if eps > 0.0:
-            cons += [Q >> eps * I4, W >> eps * np.eye(r)]
+            cons += [Q >> eps * np.eye(4), W >> eps * np.eye(r)]
         if w_max is not None:
             cons.append(W << w_max * np.eye(r))
         self.problem = cp.Problem(cp.Minimize(g), cons)

@@ -41,7 +41,7 @@ import numpy as np
 
 from .certificate import TOL_PD, TOL_U, Certificate, Solution, normalised_min_eig
 from .solver import SolveOutcome, SolveRequest
-from .lmi import lmi18, lmi19, psd_sqrt
+from .lmi import arrow, lmi17_diag, lmi17_parts, lmi18, lmi19, psd_sqrt
 from .realtime_table import (REGENERATE, RealtimeTableError, ShapeTable, design_mismatch,
                              load_table, table_path)
 
@@ -62,10 +62,32 @@ class RealtimeTableWarning(UserWarning):
 
 @dataclass(frozen=True)
 class RealtimeSolution(Solution):
-    """A scaled shape: the variables of :class:`Solution`, plus the shape index and its gain."""
+    """A scaled shape: the variables of :class:`Solution`, plus the shape index and its gain.
+
+    Built per sample by :meth:`scaled`: ``Q, W, Y, X`` (``gamma`` times the shape's) are
+    computed on first access, so a sample whose solution is only applied allocates none.
+    """
 
     shape: int = -1
     gain: np.ndarray | None = None
+
+    @classmethod
+    def scaled(cls, c: float, u: np.ndarray, k: int, shapes: tuple, gain: np.ndarray
+               ) -> "RealtimeSolution":
+        """Shape ``k`` of ``shapes = (Q0, W0, Y0, X0)`` (stacked) scaled by ``c``, move ``u``."""
+        self = object.__new__(cls)
+        self.__dict__.update(gamma=c, u=u, shape=k, gain=gain, _shapes=shapes)
+        return self
+
+    def __getattr__(self, name: str):
+        """``Q, W, Y, X`` of a :meth:`scaled` solution: ``c`` times the shape's (C order)."""
+        i = ("Q", "W", "Y", "X").index(name) if name in ("Q", "W", "Y", "X") else -1
+        shapes = self.__dict__.get("_shapes")
+        if i < 0 or shapes is None:
+            raise AttributeError(name)
+        a = self.__dict__["gamma"] * shapes[i][self.__dict__["shape"]]
+        self.__dict__[name] = a
+        return a
 
     @property
     def F(self) -> np.ndarray:
@@ -202,32 +224,74 @@ class RealtimeStrategy:
         self._F0 = np.einsum("nij,njk->nik", self._Y0, Qi)
         self._worst = np.array([min(v for k, v in e.items() if k not in ("Q", "W"))
                                 for e in self.shape_eigs])
-        # normalised diagonal blocks of (17) per shape (independent of c, see _check17)
-        d = self.d
-        m = 11 + r * d
-        self._sq0 = np.ones((n, m - 1))
-        self._T17 = np.zeros((n, m, m))
-        self._T17[:, 0, 0] = 1.0
-        for k in range(n):
-            blocks = [np.eye(4), np.eye(2), self._Q0[k]] + [self._W0[k]] * d
-            dg = np.concatenate([np.diag(b) for b in blocks])
-            s = 1.0 / np.sqrt(dg)
-            j = 1
-            for b in blocks:
-                nb = b.shape[0]
-                self._T17[k, j:j + nb, j:j + nb] = s[j - 1:j - 1 + nb, None] * b \
-                    * s[None, j - 1:j - 1 + nb]
-                j += nb
-            self._sq0[k] = np.sqrt(dg)
+        self._worst_f = [float(w) for w in self._worst]
+        self._X0t = [(float(a), float(b)) for a, b in self._X0d]
+        self._details = [f"realtime: shape {k} ({self.origins[k]})" for k in range(n)]
+        self._Kq, self._Kw = self._schur17(n, r)
         for a in (self._Q0, self._W0, self._Y0, self._X0, self._Qi16, self._Wi, self._X0d,
-                  self._F0, self._T17, self._sq0, self._worst):
+                  self._F0, self._Kq, self._Kw, self._worst):
             a.flags.writeable = False
+        self._shapes = (self._Q0, self._W0, self._Y0, self._X0)
         self._R = self.R
+        R = 0.5 * (self.R + self.R.T)
+        self._Rd = np.array([self.R[0, 0], self.R[1, 1]])
+        self._r01 = 0.5 * (self.R[0, 1] + self.R[1, 0])
+        self._Rf = (float(R[0, 0]), float(R[0, 1]), float(R[1, 1]))
+        self._NbT = self.Nb.T
+        self._M3 = np.zeros((4, 3))                 # [G | f] of the sample
+        self._K4 = np.zeros((4, 4, 3, 3))           # its outer products, (16, 9) as _K16
+        self._K16 = self._K4.reshape(16, 9)
+        self._Mv = (self._M3[:, None, :, None], self._M3[None, :, None, :])
+        self._wreq, self._tkey, self._cmax = None, None, None
+
+    def _schur17(self, n: int, r: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per shape, ``D^-1/2 (Dn + tol I)^-1 D^-1/2`` of the ``Q`` and ``W`` blocks of (17).
+
+        ``Dn`` is the diagonally normalised block (``D`` its diagonal). With them the
+        certificate's test ``lambda_min(normalised (17)) >= -tol`` is the Schur complement
+        ``c (1 + tol) >= (x'Q1x + u'Ru) / (1 + tol) + m'Kq m + sum_i r_i'Kw r_i`` (the first
+        two diagonal blocks are ``c I``): exact, because every ``Dn + tol I`` is positive
+        definite (see :meth:`certificate`).
+        """
+        Kq, Kw = np.zeros((n, 4, 4)), np.zeros((n, r, r))
+        for k in range(n):
+            blocks = lmi17_diag(1.0, self._Q0[k], self._W0[k], self.d)
+            for out, B in ((Kq, blocks[2]), (Kw, blocks[3])):
+                s = 1.0 / np.sqrt(np.diag(B))
+                Bn = s[:, None] * B * s[None, :]
+                K = s[:, None] * np.linalg.inv(Bn + self.tol * np.eye(B.shape[0])) * s[None, :]
+                out[k] = 0.5 * (K + K.T)
+        return Kq, Kw
 
     # -- online ---------------------------------------------------------------------------
+    def _terms(self, req: SolveRequest) -> None:
+        """The sample's terms shared by :meth:`shape_values` and :meth:`certificate`:
+        ``f = Phi x(k) + Gd x(k-d)``, ``S = sum_i r_i r_i'`` and ``x'Q1x``."""
+        xs, d = req.xs, self.d
+        Phi, Gd, G = req.current
+        x0 = xs[0]
+        f = Phi @ x0 + Gd @ xs[d]
+        Rs = self._NbT @ np.array(xs[:d]).T
+        self._wreq, self._wf, self._wG = req, f, G
+        self._wS = (Rs @ Rs.T).ravel()
+        self._wq = float(x0 @ self.Q1 @ x0)
+
+    def _cmax_of(self, tail: np.ndarray) -> np.ndarray:
+        """``min_j tail_j^2 / X0_jj`` per shape (kept while the tail does not change)."""
+        key = tail.tolist()
+        if key != self._tkey:
+            C = (tail * tail) / self._X0d
+            self._cmax = np.minimum(C[:, 0], C[:, 1])
+            self._cmax.flags.writeable = False
+            self._tkey = key
+        return self._cmax
+
     def shape_values(self, req: SolveRequest, full: bool = True
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Best ``gamma`` of every shape for one sample (the 2-D box QP in closed form).
+
+        ``phi_S(u) = u'Hu + 2 g'u + c0`` per shape, from one product of the stacked
+        ``Q0^-1`` with the outer products of ``[G | f]`` (``f = Phi x(k) + Gd x(k-d)``).
 
         Parameters
         ----------
@@ -244,39 +308,35 @@ class RealtimeStrategy:
         U : ndarray, shape (N, 2)
             Minimising first move per shape [rad].
         cmax : ndarray, shape (N,)
-            ``min_j tail_j^2 / X0_jj``.
+            ``min_j tail_j^2 / X0_jj`` (read-only).
         """
-        xs, d = req.xs, self.d
-        Phi, Gd, G = req.current
-        x0 = xs[0]
-        f = Phi @ x0 + Gd @ xs[d]
-        Rs = self.Nb.T @ np.column_stack(xs[:d])
-        B = np.empty((16, 7))
-        B[:, :4] = (G[:, None, :, None] * G[None, :, None, :]).reshape(16, 4)
-        B[:, 4:6] = (G[:, None, :] * f[None, :, None]).reshape(16, 2)
-        B[:, 6] = np.outer(f, f).ravel()
-        P = self._Qi16 @ B
-        R = self._R
-        h00, h01, h11 = P[:, 0] + R[0, 0], P[:, 1] + 0.5 * (R[0, 1] + R[1, 0]), P[:, 3] + R[1, 1]
-        g0, g1 = P[:, 4], P[:, 5]
-        c0 = P[:, 6] + self._Wi @ (Rs @ Rs.T).ravel() + float(x0 @ self.Q1 @ x0)
-        det = h00 * h11 - h01 * h01
-        u0 = (h01 * g1 - h11 * g0) / det
-        u1 = (h01 * g0 - h00 * g1) / det
-        phi = c0 + g0 * u0 + g1 * u1
+        self._terms(req)
+        M = self._M3
+        M[:, :2] = self._wG
+        M[:, 2] = self._wf
+        np.multiply(*self._Mv, out=self._K4)
+        P = self._Qi16 @ self._K16          # columns (a, b) = 3a + b of [G0, G1, f]
+        Hd = P[:, 0:5:4] + self._Rd         # h00, h11
+        h01 = P[:, 1] + self._r01
+        gp = P[:, 2:6:3]                    # g0, g1
+        c0 = P[:, 8] + self._Wi @ self._wS + self._wq
+        det = Hd[:, 0] * Hd[:, 1] - h01 * h01
+        U = (h01[:, None] * P[:, 5::-3] - Hd[:, ::-1] * gp) / det[:, None]
+        GU = gp * U
+        phi = c0 + GU[:, 0] + GU[:, 1]
         lo, hi = req.u_lo, req.u_hi
-        inbox = (u0 >= lo[0]) & (u0 <= hi[0]) & (u1 >= lo[1]) & (u1 <= hi[1])
-        t2 = req.tail * req.tail
-        cmax = np.minimum(t2[0] / self._X0d[:, 0], t2[1] / self._X0d[:, 1])
-        vals = np.where(inbox & (phi <= cmax), phi, np.inf)
-        U = np.column_stack([u0, u1])
-        todo = ~inbox & (phi <= cmax)
+        ok = (U >= lo) & (U <= hi)
+        inbox = ok[:, 0] & ok[:, 1]
+        cmax = self._cmax_of(req.tail)
+        feas = phi <= cmax
+        vals = np.where(inbox & feas, phi, np.inf)
+        todo = feas > inbox                 # feasible, minimiser outside the box
         if not full and todo.any():
             todo &= phi < vals.min()
         if todo.any():
             k = np.nonzero(todo)[0]
-            H = (h00[k], h01[k], h11[k])
-            vk, uk = _box_qp(H, (g0[k], g1[k]), c0[k], lo, hi)
+            H = (Hd[k, 0], h01[k], Hd[k, 1])
+            vk, uk = _box_qp(H, (gp[k, 0], gp[k, 1]), c0[k], lo, hi)
             vals[k] = np.where(vk <= cmax[k], vk, np.inf)
             U[k] = uk
         return vals, U, cmax
@@ -295,28 +355,49 @@ class RealtimeStrategy:
         t0 = time.perf_counter()
         with np.errstate(all="ignore"):
             vals, U, cmax = self.shape_values(req, full=False)
+        k = int(vals.argmin())              # the first candidate (unless all are infeasible)
+        cert = None
+        if math.isfinite(float(vals[k])):
+            sol, cert = self._candidate(k, vals, U, cmax, req)
+            if cert.ok:
+                self.last_tries = 1
+                return (SolveOutcome("solved", sol, self._details[k], 1,
+                                     time.perf_counter() - t0), cert)
+        return self._solve_rest(req, prev, (vals, U, cmax), k, cert, t0)
+
+    def _candidate(self, k: int, vals: np.ndarray, U: np.ndarray, cmax: np.ndarray,
+                   req: SolveRequest) -> tuple[RealtimeSolution, Certificate]:
+        v = float(vals[k])
+        c = min(max(v * (1.0 + BACKOFF), GAMMA_FLOOR), float(cmax[k]))
+        if c < v:
+            c = v
+        sol = self.solution(k, c, U[k])
+        return sol, self.certificate(sol, req)
+
+    def _solve_rest(self, req: SolveRequest, prev: Solution | None, values: tuple,
+                    first: int, cert: Certificate | None, t0: float
+                    ) -> tuple[SolveOutcome, Certificate | None]:
+        """The candidates after the best one (``first``, certificate ``cert``, None if it
+        was infeasible): the next in order of gamma, then ``prev``'s shape."""
+        vals, U, cmax = values
+        tried = 0 if cert is None else 1
         order = [int(k) for k in np.argsort(vals)[:MAX_TRIES]]
         kp = self.shape_index(prev)
         if kp >= 0 and kp not in order:
             order.append(kp)
-        cert, tried = None, 0
         for k in order:
+            if k == first and tried:
+                continue
             if k == kp and not math.isfinite(float(vals[k])):
                 with np.errstate(all="ignore"):   # skipped by full=False: evaluate it exactly
                     vals, U, cmax = self.shape_values(req, full=True)
-            v = float(vals[k])
-            if not math.isfinite(v):
+            if not math.isfinite(float(vals[k])):
                 continue
             tried += 1
-            c = min(max(v * (1.0 + BACKOFF), GAMMA_FLOOR), float(cmax[k]))
-            if c < v:
-                c = v
-            sol = self.solution(int(k), c, U[k])
-            cert = self.certificate(sol, req)
+            sol, cert = self._candidate(k, vals, U, cmax, req)
             if cert.ok:
                 self.last_tries = tried
-                return (SolveOutcome("solved", sol, f"realtime: shape {int(k)} "
-                                     f"({self.origins[k]})", tried,
+                return (SolveOutcome("solved", sol, self._details[k], tried,
                                      time.perf_counter() - t0), cert)
         self.last_tries = tried
         why = ("no table shape satisfies (17) with (19)/(20) at this sample" if tried == 0
@@ -344,38 +425,64 @@ class RealtimeStrategy:
 
     def solution(self, k: int, c: float, u: np.ndarray) -> RealtimeSolution:
         """Shape ``k`` scaled by ``c`` with first move ``u`` (original coordinates)."""
-        return RealtimeSolution(c, np.array(u, dtype=float), c * self._Q0[k], c * self._W0[k],
-                                c * self._Y0[k], c * self._X0[k], int(k), self._F0[k])
+        return RealtimeSolution.scaled(c, np.array(u, dtype=float), int(k), self._shapes,
+                                       self._F0[k])
+
+    def lmi17_normalised(self, k: int, c: float, u: np.ndarray, req: SolveRequest
+                         ) -> np.ndarray:
+        """(17) of shape ``k`` scaled by ``c`` at first move ``u``, diagonally normalised
+        (assembled from :func:`~scv_qmm.lmi.lmi17_parts`; used for the eigenvalue of a
+        rejected candidate and by the tests)."""
+        xs, d = req.xs, self.d
+        Phi, Gd, G = req.current
+        m = Phi @ xs[0] + Gd @ xs[d] + G @ u
+        border, diag = lmi17_parts(c, c * self._Q0[k], c * self._W0[k], self.Q1h @ xs[0],
+                                   self.Rh @ u, m, [self.Nb.T @ x for x in xs[:d]])
+        M = arrow(border, diag, np.block, lambda v: v.reshape(-1, 1))
+        s = 1.0 / np.sqrt(np.diag(M))
+        return s[:, None] * M * s[None, :]
 
     def certificate(self, sol: RealtimeSolution, req: SolveRequest) -> Certificate:
         """Certificate of a scaled shape for this sample (same tests as ``certify``).
 
-        (17) is rebuilt from the sample data and eigen-checked: its diagonal normalisation is
-        ``1`` for the first row and ``sqrt(c) sqrt(diag(S-blocks))`` for the others, so the
-        normalised matrix is the shape's normalised block diagonal (stored) bordered by
-        ``col / sqrt(c diag)``. (18'), (19), Q, W: the shape's stored values (they do not
-        change with ``c`` or the sample). Then (19)'s bound on ``X`` and (20).
+        (17): its normalised matrix is ``[[1, cn'], [cn, Dn]]`` with ``Dn`` the shape's
+        normalised diagonal blocks (independent of ``c``), so ``lambda_min >= -tol`` iff
+        ``Dn + tol I > 0`` (true for a certified shape) and the Schur complement
+        ``1 + tol - cn' (Dn + tol I)^-1 cn >= 0``: a few products with the per-shape
+        :meth:`_schur17` matrices instead of an eigenvalue decomposition (same acceptance;
+        ``min_eigs["17"]`` is ``1 - cn' (Dn + tol I)^-1 cn (1 + tol)``-type margin
+        ``>= -tol`` exactly when the eigenvalue is; a rejected candidate reports the
+        eigenvalue). (18'), (19), Q, W: the shape's stored values (they do not change with
+        ``c`` or the sample). Then (19)'s bound on ``X`` and (20).
         """
-        k, c, u = sol.shape, sol.gamma, sol.u
-        if not (math.isfinite(c) and c > 0.0 and np.all(np.isfinite(u))):
+        k, c = sol.shape, sol.gamma
+        u0, u1 = sol.u.tolist()
+        if not (math.isfinite(c) and c > 0.0 and math.isfinite(u0) and math.isfinite(u1)):
             return Certificate(False, -np.inf, {}, "non-finite solution")
-        xs, d = req.xs, self.d
-        Phi, Gd, G = req.current
-        m = Phi @ xs[0] + Gd @ xs[d] + G @ u
-        col = np.concatenate([self.Q1h @ xs[0], self.Rh @ u, m,
-                              (self.Nb.T @ np.column_stack(xs[:d])).T.ravel()])
-        M = self._T17[k].copy()
-        cn = col / (math.sqrt(c) * self._sq0[k])
-        M[0, 1:] = cn
-        M[1:, 0] = cn
-        e17 = float(np.linalg.eigvalsh(M)[0])
+        if self._wreq is not req:
+            self._terms(req)
+        tol = self.tol
+        R00, R01, R11 = self._Rf
+        m = self._wf + self._wG @ sol.u
+        quad = (self._wq + R00 * u0 * u0 + 2.0 * R01 * u0 * u1 + R11 * u1 * u1) / (1.0 + tol) \
+            + float(m @ (self._Kq[k] @ m)) + float(self._Kw[k].ravel() @ self._wS)
+        margin = c * (1.0 + tol) - quad
+        e17 = margin / c - tol
+        if not margin >= 0.0:
+            with np.errstate(all="ignore"):
+                M = self.lmi17_normalised(k, c, sol.u, req)
+                e17 = float(np.linalg.eigvalsh(M)[0]) if np.all(np.isfinite(M)) else -np.inf
         eig = {**self.shape_eigs[k], "17": e17}
-        worst = min(e17, float(self._worst[k]))
-        if not math.isfinite(e17) or e17 < -self.tol:
+        worst = min(e17, self._worst_f[k])
+        if not margin >= 0.0:
             return Certificate(False, worst, eig, f"LMI 17 violated ({e17:.3g})")
-        if np.any(c * self._X0d[k] > req.tail**2 * (1.0 + self.tol) + 1e-300):
+        t0, t1 = req.tail.tolist()
+        X0, X1 = self._X0t[k]
+        if c * X0 > t0 * t0 * (1.0 + tol) + 1e-300 or c * X1 > t1 * t1 * (1.0 + tol) + 1e-300:
             return Certificate(False, worst, eig, "(19) X_jj exceeds the tail bound")
-        if np.any(u < req.u_lo - TOL_U) or np.any(u > req.u_hi + TOL_U):
+        lo0, lo1 = req.u_lo.tolist()
+        hi0, hi1 = req.u_hi.tolist()
+        if u0 < lo0 - TOL_U or u1 < lo1 - TOL_U or u0 > hi0 + TOL_U or u1 > hi1 + TOL_U:
             return Certificate(False, worst, eig, "(20) first move outside the bounds")
         return Certificate(True, worst, eig, "")
 
