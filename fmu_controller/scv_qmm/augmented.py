@@ -334,7 +334,14 @@ class NestedSets:
         self.rho = des.rho
         self.margins = des.margins
         self._models = des.vertex_models()
+        nv, n = len(self._models), self.n
+        # the vertex successors A_a,i xi + B_a,i u of every vertex in two products
+        self._A = np.concatenate([A for A, _ in self._models]) if nv else np.zeros((0, n))
+        self._B = np.concatenate([B for _, B in self._models]) if nv else np.zeros((0, 2))
+        self._nv = nv
         self._Pflat = des.P.reshape(N, -1)
+        self._P_last = des.P[-1].copy()
+        self._margins = [float(m) for m in des.margins]
         self._pairs = []
         for j in range(N - 1):
             Li = np.linalg.inv(np.linalg.cholesky(des.Q[j + 1]))
@@ -345,7 +352,10 @@ class NestedSets:
 
     def scale(self, tail: np.ndarray) -> float:
         """Margin scale ``a = min(1, min_c tail_c / m_c)`` for the available margin ``tail``."""
-        return float(min(1.0, np.min(np.asarray(tail, dtype=float) / self.margins)))
+        r = [t / m for t, m in zip(np.asarray(tail, dtype=float).tolist(), self._margins)]
+        if any(v != v for v in r):
+            return 1.0                      # as min(1.0, nan) of the numpy form
+        return float(min(1.0, min(r)))
 
     def select(self, xi: np.ndarray, a: float = 1.0) -> Selection:
         """Smallest certified member containing ``xi`` in the sets scaled by ``a`` (0 < a <= 1).
@@ -361,10 +371,10 @@ class NestedSets:
         a2 = a * a
         if not a > 0.0 or not g[0] <= a2:
             return Selection(False, -1.0, self.F[0] @ xi, float(g[0] / a2) if a > 0 else np.inf)
-        over = np.flatnonzero(g > a2)
-        if over.size == 0:
+        over = next((j for j, v in enumerate(g.tolist()) if v > a2), -1)
+        if over < 0:
             return Selection(True, float(self.N - 1), self.F[-1] @ xi, float(g[0] / a2))
-        j = int(over[0]) - 1
+        j = over - 1
         T, lam, Z0, Z1 = self._pairs[j]
         y = T @ xi
         mu = _root(y * y / a2, lam)
@@ -386,11 +396,19 @@ class NestedSets:
         ``rho`` is the guaranteed contraction of the member (``rho_j`` of the segment's outer
         set ``j = floor(level)``). The successors of the polytope are convex combinations of
         the vertex successors ``A_a,i xi + B_a,i u`` and the member is convex, so this holds
-        for every model of the polytope (``pi`` held over the sample).
+        for every model of the polytope (``pi`` held over the sample). All vertices at once
+        (:meth:`member_value` per vertex is the reference form).
         """
         rho = self.rho[min(int(np.floor(level)), self.N - 1)]
-        return all(self.member_value(A @ xi + B @ u, level, a) <= rho * rho
-                   for A, B in self._models)
+        S = (self._A @ xi + self._B @ u).reshape(self._nv, self.n)
+        if level >= self.N - 1:
+            v = ((S @ self._P_last) * S).sum(axis=1)
+        else:
+            j = int(np.floor(level))
+            T, lam, _, _ = self._pairs[j]
+            Y = S @ T.T
+            v = (Y * Y / (1.0 + (j + 1.0 - level) * lam)).sum(axis=1)
+        return bool(np.all(v / (a * a) <= rho * rho))
 
 
 def _root(y2: np.ndarray, lam: np.ndarray) -> float:

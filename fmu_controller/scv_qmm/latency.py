@@ -27,6 +27,7 @@ References
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -101,15 +102,16 @@ class LatencyDetector:
         if self._model is not None and len(self._u) == 2 and self._x and clean \
                 and self._clean:
             Phi, Gd, G = self._model
-            xd = self._x[min(self.d, len(self._x) - 1)]   # constant pre-history
-            p1 = Phi @ self._x[0] + Gd @ xd + G @ (self._u[1] - self.u_trim)
             s = self.W * (G @ (self._u[0] - self._u[1]))
-            e = self.W * (x - p1)
             ss = float(s @ s)
             sep = ss ** 0.5
-            if sep > FLOOR:
+            if sep > FLOOR:                                # else not informative: no prediction
+                xd = self._x[min(self.d, len(self._x) - 1)]   # constant pre-history
+                p1 = Phi @ self._x[0] + Gd @ xd + G @ (self._u[1] - self.u_trim)
+                e = self.W * (x - p1)
                 alpha = float(s @ e) / ss
-                res = float(np.linalg.norm(e - alpha * s))
+                r = e - alpha * s
+                res = math.sqrt(float(r @ r))              # = np.linalg.norm(r)
                 if sep > RATIO * res:
                     vote = Vote(alpha, 0 if alpha >= 0.5 else 1, BAND < alpha < 1.0 - BAND,
                                 sep, res)

@@ -106,6 +106,7 @@ class Polytope:
         else:
             raise ValueError(f"unknown polytope {kind!r}; use 'box' or 'hull'")
         self.kind = kind
+        self._lo, self._hi = BOX_VERTICES[0].tolist(), BOX_VERTICES[3].tolist()
         self.models = []
         for p1, p3 in self.vertices:
             A, Ad, B = model.A(p1, p3), model.A_d(p1, p3), model.B
@@ -121,8 +122,9 @@ class Polytope:
     def clip(self, pi: np.ndarray) -> np.ndarray:
         """Nearest point of the polytope to ``pi`` (box: per-coordinate clipping)."""
         pi = np.asarray(pi, dtype=float)
-        if self.kind == "box":
-            return np.clip(pi, BOX_VERTICES[0], BOX_VERTICES[3])
+        if self.kind == "box":           # np.clip(pi, lo, hi), per coordinate in floats
+            return np.array([lo if p < lo else (hi if p > hi else p) for p, lo, hi in
+                             zip(pi.tolist(), self._lo, self._hi)])
         if self._in_hull(pi):
             return pi
         best, best_d = pi, np.inf
@@ -159,8 +161,9 @@ class Polytope:
         """
         pi = np.asarray(pi, dtype=float)
         if self.kind == "box":
-            s1 = (pi[0] - BOX_VERTICES[0, 0]) / (PI1_MAX - BOX_VERTICES[0, 0])
-            s3 = (pi[1] - BOX_VERTICES[0, 1]) / (PI3_MAX - BOX_VERTICES[0, 1])
+            p1, p3 = pi.tolist()
+            s1 = (p1 - self._lo[0]) / (PI1_MAX - self._lo[0])
+            s3 = (p3 - self._lo[1]) / (PI3_MAX - self._lo[1])
             return np.array([(1 - s1) * (1 - s3), s1 * (1 - s3), (1 - s1) * s3, s1 * s3])
         V = self.vertices
         eta = np.zeros(len(V))

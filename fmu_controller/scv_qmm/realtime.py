@@ -331,9 +331,9 @@ class RealtimeStrategy:
         feas = phi <= cmax
         vals = np.where(inbox & feas, phi, np.inf)
         todo = feas > inbox                 # feasible, minimiser outside the box
-        if not full and todo.any():
-            todo &= phi < vals.min()
-        if todo.any():
+        if not full and np.count_nonzero(todo):
+            todo &= phi < vals[vals.argmin()]
+        if np.count_nonzero(todo):
             k = np.nonzero(todo)[0]
             H = (Hd[k, 0], h01[k], Hd[k, 1])
             vk, uk = _box_qp(H, (gp[k, 0], gp[k, 1]), c0[k], lo, hi)

@@ -131,6 +131,8 @@ class QuinticPlanner:
         self.t0 = 0.0
         self.coef: np.ndarray | None = None  # z(t0 + s) = sum coef[j] s^j, s in [0, Tm]
         self.target: float | None = None
+        self._na01, self._a11 = -float(model.a[0, 1]), float(model.a[1, 1])
+        self._tail_end = np.maximum(u_max - np.abs(model.u_trim), 0.0)
         self._set_coef(None)
 
     def _derivs(self, t: np.ndarray | float) -> np.ndarray:
@@ -177,7 +179,9 @@ class QuinticPlanner:
     def _set_coef(self, c: np.ndarray | None) -> None:
         self.coef = c
         self._peak = None
+        self._tails = None
         self._held = None  # the end point, once reached (see sample)
+        self._ff_end = None  # the feed-forward after the plan (see feed_forward_at)
         if c is not None:
             P = np.polynomial.polynomial
             self._d1, self._d2, self._d3 = P.polyder(c, 1), P.polyder(c, 2), P.polyder(c, 3)
@@ -189,6 +193,10 @@ class QuinticPlanner:
             self._ff_peak = np.max(np.abs(ff - self.model.u_trim[:, None]), axis=1)
             # suffix maxima: _peak[:, j] = max |u_ff| over grid points j..N-1
             self._peak = np.maximum.accumulate(u_ff[:, ::-1], axis=1)[:, ::-1].copy()
+            # the margin of _tail per grid point, (N, 2): one row per sample instead of the
+            # same element-wise operations every sample
+            peak = np.maximum(np.abs(self.model.u_trim)[:, None], self._peak)
+            self._tails = np.maximum(self.u_max[:, None] - peak, 0.0).T.copy()
 
     def _ref(self, der: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """State reference and feed-forward from ``[z, dz, ddz, dddz]`` (any trailing shape)."""
@@ -196,6 +204,20 @@ class QuinticPlanner:
         q_r, dq_r = -der[2] / V, -der[3] / V
         x_ref = np.array([der[0], np.zeros_like(der[0]), -der[1] / V, q_r])
         return x_ref, self.model.feed_forward(q_r, dq_r)
+
+    def _derivs1(self, t: float) -> tuple[float, float, float, float]:
+        """:meth:`_derivs` at one time, as floats (the same operations)."""
+        s = float(t) - self.t0
+        if s >= self.Tm:
+            return self.target, 0.0, 0.0, 0.0
+        s = max(s, 0.0)
+        return (_horner(self.coef, s), _horner(self._d1, s), _horner(self._d2, s),
+                _horner(self._d3, s))
+
+    def _ff1(self, q_r: float, dq_r: float) -> np.ndarray:
+        """:meth:`DesignModel.feed_forward` for one sample (the same operations)."""
+        rhs = np.array([self._na01 * q_r, dq_r - self._a11 * q_r])
+        return self.model.u_trim + self.model.b_inv @ rhs
 
     def sample(self, t: float, z_target: float, z_meas: float) -> RefPoint:
         """Reference at ``t`` [s]; re-plans when ``z_target`` [m] changes."""
@@ -207,9 +229,12 @@ class QuinticPlanner:
         done = float(t) - self.t0 >= self.Tm
         if done and self._held is not None:   # after the plan: the same point at every sample
             return self._held
-        der = self._derivs(t)
-        x_ref, u_ff = self._ref(der)
-        point = RefPoint(float(der[0]), x_ref, u_ff, self._tail(t))
+        z, dz, ddz, dddz = self._derivs1(t)
+        V = self.model.V
+        q_r = -ddz / V
+        x_ref = np.array([z, 0.0, -dz / V, q_r])
+        u_ff = self._ff1(q_r, -dddz / V)
+        point = RefPoint(float(z), x_ref, u_ff, self._tail(t))
         if done:
             for a in (x_ref, u_ff, point.tail):
                 a.flags.writeable = False      # shared by the following samples
@@ -221,7 +246,13 @@ class QuinticPlanner:
         sent at ``t_k`` under one sample of latency acts at ``t_k + Ts``)."""
         if self.coef is None:
             return self.model.u_trim.copy()
-        return self._ref(self._derivs(float(t)))[1]
+        if float(t) - self.t0 >= self.Tm:     # after the plan: computed once per plan
+            if self._ff_end is None:
+                self._ff_end = self._ff1(-0.0 / self.model.V, -0.0 / self.model.V)
+            return self._ff_end.copy()
+        _, _, ddz, dddz = self._derivs1(t)
+        V = self.model.V
+        return self._ff1(-ddz / V, -dddz / V)
 
     def _tail(self, t: float) -> np.ndarray:
         """Margin ``u_max - max |u_ff|`` over the rest of the plan (trim afterwards).
@@ -230,12 +261,11 @@ class QuinticPlanner:
         ``t`` to the end (precomputed suffix maxima, see ``_set_coef``): O(1) per sample, and
         it includes a grid point before ``t`` (a smaller, i.e. safe, margin).
         """
-        peak = np.abs(self.model.u_trim)
         s = float(t) - self.t0
-        if s < self.Tm and self._peak is not None:
+        if s < self.Tm and self._tails is not None:
             j = min(max(int(math.floor(s / self.Tm * (_N_GRID - 1))), 0), _N_GRID - 1)
-            peak = np.maximum(peak, self._peak[:, j])
-        return np.maximum(self.u_max - peak, 0.0)
+            return self._tails[j].copy()
+        return self._tail_end.copy()
 
     def get_state(self) -> dict:
         return {"t0": self.t0, "target": self.target, "Tm": self.Tm,
