@@ -26,7 +26,8 @@ import numpy as np
 
 from .lmi import delay_gain, lmi17, lmi18, lmi19
 
-__all__ = ["Solution", "Certificate", "certify", "normalised_min_eig", "lk_decrease_matrix"]
+__all__ = ["Solution", "Certificate", "certify", "normalised_min_eig", "normalised_min_eigs",
+           "lk_decrease_matrix"]
 
 TOL_PD = 1e-12
 TOL_U = 1e-9  # rad
@@ -82,6 +83,27 @@ def normalised_min_eig(M: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(s[:, None] * M * s[None, :])[0])
 
 
+def normalised_min_eigs(Ms: np.ndarray) -> np.ndarray:
+    """:func:`normalised_min_eig` of a stack of same-size matrices in one ``eigvalsh`` call.
+
+    Parameters
+    ----------
+    Ms : ndarray, shape (k, n, n)
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        The same values as :func:`normalised_min_eig` of each matrix (``-inf`` where a
+        diagonal entry is negative).
+    """
+    Ms = 0.5 * (Ms + Ms.transpose(0, 2, 1))
+    dg = np.einsum("kii->ki", Ms)
+    s = 1.0 / np.sqrt(np.maximum(dg, 1e-300))
+    out = np.linalg.eigvalsh(s[:, :, None] * Ms * s[:, None, :])[:, 0]
+    out[np.any(dg < 0.0, axis=1)] = -np.inf
+    return out
+
+
 def certify(sol: Solution, xs: list[np.ndarray], current: tuple, vertices: list[tuple],
             Q1h: np.ndarray, Rh: np.ndarray, Nb: np.ndarray, u_lo: np.ndarray,
             u_hi: np.ndarray, tail: np.ndarray, tol: float) -> Certificate:
@@ -118,9 +140,11 @@ def certify(sol: Solution, xs: list[np.ndarray], current: tuple, vertices: list[
     eig = {"Q": normalised_min_eig(sol.Q), "W": normalised_min_eig(sol.W)}
     eig["17"] = normalised_min_eig(lmi17(sol.gamma, sol.u, sol.Q, sol.W, xs, *current,
                                          Q1h, Rh, Nb))
-    for i, (Phi, Gd, G) in enumerate(vertices):
-        eig[f"18.{i}"] = normalised_min_eig(lmi18(sol.gamma, sol.Q, sol.W, sol.Y, Phi, Gd, G,
-                                                  Q1h, Rh, Nb))
+    if vertices:                        # (18') of every vertex in one eigenvalue call
+        M18 = np.stack([lmi18(sol.gamma, sol.Q, sol.W, sol.Y, Phi, Gd, G, Q1h, Rh, Nb)
+                        for Phi, Gd, G in vertices])
+        for i, e in enumerate(normalised_min_eigs(M18).tolist()):
+            eig[f"18.{i}"] = e
     eig["19"] = normalised_min_eig(lmi19(sol.X, sol.Y, sol.Q))
     worst = min(v for k, v in eig.items() if k not in ("Q", "W"))
     if eig["Q"] <= TOL_PD or eig["W"] <= TOL_PD:

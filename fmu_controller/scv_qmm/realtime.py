@@ -15,12 +15,12 @@ scale ``c > 0``, take ``gamma = c``, ``(Q, W, Y, X) = c S``:
 * (19)'s bound gives ``c <= c_max = min_j tail_j^2 / X0_jj``; (20) is the box on ``u``.
 
 So the best ``gamma`` of a shape is ``min phi(u)`` over the box (a 2-D box QP, closed form),
-feasible when ``<= c_max``. Every shape of the table is evaluated at every sample (vectorised,
-``N`` shapes in a few matrix products); the smallest feasible one is taken, ``c`` backed off by
-``1e-8`` relative, and (17) is rebuilt and eigen-checked for that sample. Candidates failing
-are skipped (up to :data:`MAX_TRIES`, then the previous certified shape, the candidate of the
-recursive-feasibility argument); when none is certified the controller's documented fallback
-applies (status 2). Recursive feasibility: see ``docs/realtime.md``.
+feasible when ``<= c_max``. Every shape is evaluated at every sample (one product of the
+stacked ``Q0^-1``); the smallest feasible one is taken, ``c`` backed off by ``1e-8`` relative,
+and (17) is checked for that sample (its Schur complement, the same acceptance as the
+eigenvalue test). Candidates failing are skipped (up to :data:`MAX_TRIES`, then the previous
+certified shape, the candidate of the recursive-feasibility argument); when none is certified
+the controller's documented fallback applies (status 2). See ``docs/realtime.md``.
 
 References
 ----------
@@ -35,13 +35,13 @@ import math
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
-from .certificate import TOL_PD, TOL_U, Certificate, Solution, normalised_min_eig
+from .certificate import TOL_U, Certificate, Solution
 from .solver import SolveOutcome, SolveRequest
-from .lmi import arrow, lmi17_diag, lmi17_parts, lmi18, lmi19, psd_sqrt
+from .lmi import arrow, lmi17_parts, psd_sqrt
+from .realtime_shapes import RealtimeSolution, box_qp, schur17, shape_certificate
 from .realtime_table import (REGENERATE, RealtimeTableError, ShapeTable, design_mismatch,
                              load_table, table_path)
 
@@ -58,41 +58,6 @@ GAMMA_FLOOR = 1e-30
 
 class RealtimeTableWarning(UserWarning):
     """The shipped table does not fit the settings; a smaller one was computed."""
-
-
-@dataclass(frozen=True)
-class RealtimeSolution(Solution):
-    """A scaled shape: the variables of :class:`Solution`, plus the shape index and its gain.
-
-    Built per sample by :meth:`scaled`: ``Q, W, Y, X`` (``gamma`` times the shape's) are
-    computed on first access, so a sample whose solution is only applied allocates none.
-    """
-
-    shape: int = -1
-    gain: np.ndarray | None = None
-
-    @classmethod
-    def scaled(cls, c: float, u: np.ndarray, k: int, shapes: tuple, gain: np.ndarray
-               ) -> "RealtimeSolution":
-        """Shape ``k`` of ``shapes = (Q0, W0, Y0, X0)`` (stacked) scaled by ``c``, move ``u``."""
-        self = object.__new__(cls)
-        self.__dict__.update(gamma=c, u=u, shape=k, gain=gain, _shapes=shapes)
-        return self
-
-    def __getattr__(self, name: str):
-        """``Q, W, Y, X`` of a :meth:`scaled` solution: ``c`` times the shape's (C order)."""
-        i = ("Q", "W", "Y", "X").index(name) if name in ("Q", "W", "Y", "X") else -1
-        shapes = self.__dict__.get("_shapes")
-        if i < 0 or shapes is None:
-            raise AttributeError(name)
-        a = self.__dict__["gamma"] * shapes[i][self.__dict__["shape"]]
-        self.__dict__[name] = a
-        return a
-
-    @property
-    def F(self) -> np.ndarray:
-        """State feedback ``F = Y Q^-1 = Y0 Q0^-1`` (precomputed per shape), shape (2, 4)."""
-        return self.gain if self.gain is not None else super().F
 
 
 class RealtimeStrategy:
@@ -139,8 +104,8 @@ class RealtimeStrategy:
         self._check_basis()
         keep, self.rejected, self.shape_eigs = [], [], []
         for i in range(len(table)):
-            eig, reason = self._shape_certificate(table.Q[i], table.W[i], table.Y[i],
-                                                  table.X[i])
+            eig, reason = shape_certificate(table.Q[i], table.W[i], table.Y[i], table.X[i],
+                                            self.vertices, self.Q1h, self.Rh, self.Nb, self.tol)
             if reason:
                 self.rejected.append((i, table.origins[i], reason))
             else:
@@ -190,24 +155,6 @@ class RealtimeStrategy:
                                          "the rows of the vertex A_d models; regenerate it "
                                          f"with `{REGENERATE}`")
 
-    def _shape_certificate(self, Q, W, Y, X) -> tuple[dict, str]:
-        """State-independent part of the certificate of one shape (``gamma = 1``)."""
-        if not all(np.all(np.isfinite(a)) for a in (Q, W, Y, X)):
-            return {}, "non-finite shape"
-        eig = {"Q": normalised_min_eig(Q), "W": normalised_min_eig(W)}
-        for i, (Phi, Gd, G) in enumerate(self.vertices):
-            eig[f"18.{i}"] = normalised_min_eig(lmi18(1.0, Q, W, Y, Phi, Gd, G, self.Q1h,
-                                                      self.Rh, self.Nb))
-        eig["19"] = normalised_min_eig(lmi19(X, Y, Q))
-        if eig["Q"] <= TOL_PD or eig["W"] <= TOL_PD:
-            return eig, "Q or W not positive definite"
-        bad = [k for k, v in eig.items() if k not in ("Q", "W") and v < -self.tol]
-        if bad:
-            return eig, f"LMI {bad[0]} violated ({eig[bad[0]]:.3g})"
-        if np.any(np.diag(X) <= 0.0):
-            return eig, "X has a non-positive diagonal"
-        return eig, ""
-
     def _prepare(self, table: ShapeTable, keep: list[int]) -> None:
         """Per-shape constants of the online step (read-only arrays)."""
         idx = np.asarray(keep, dtype=int)
@@ -227,7 +174,7 @@ class RealtimeStrategy:
         self._worst_f = [float(w) for w in self._worst]
         self._X0t = [(float(a), float(b)) for a, b in self._X0d]
         self._details = [f"realtime: shape {k} ({self.origins[k]})" for k in range(n)]
-        self._Kq, self._Kw = self._schur17(n, r)
+        self._Kq, self._Kw = schur17(self._Q0, self._W0, self.d, self.tol)
         for a in (self._Q0, self._W0, self._Y0, self._X0, self._Qi16, self._Wi, self._X0d,
                   self._F0, self._Kq, self._Kw, self._worst):
             a.flags.writeable = False
@@ -243,25 +190,6 @@ class RealtimeStrategy:
         self._K16 = self._K4.reshape(16, 9)
         self._Mv = (self._M3[:, None, :, None], self._M3[None, :, None, :])
         self._wreq, self._tkey, self._cmax = None, None, None
-
-    def _schur17(self, n: int, r: int) -> tuple[np.ndarray, np.ndarray]:
-        """Per shape, ``D^-1/2 (Dn + tol I)^-1 D^-1/2`` of the ``Q`` and ``W`` blocks of (17).
-
-        ``Dn`` is the diagonally normalised block (``D`` its diagonal). With them the
-        certificate's test ``lambda_min(normalised (17)) >= -tol`` is the Schur complement
-        ``c (1 + tol) >= (x'Q1x + u'Ru) / (1 + tol) + m'Kq m + sum_i r_i'Kw r_i`` (the first
-        two diagonal blocks are ``c I``): exact, because every ``Dn + tol I`` is positive
-        definite (see :meth:`certificate`).
-        """
-        Kq, Kw = np.zeros((n, 4, 4)), np.zeros((n, r, r))
-        for k in range(n):
-            blocks = lmi17_diag(1.0, self._Q0[k], self._W0[k], self.d)
-            for out, B in ((Kq, blocks[2]), (Kw, blocks[3])):
-                s = 1.0 / np.sqrt(np.diag(B))
-                Bn = s[:, None] * B * s[None, :]
-                K = s[:, None] * np.linalg.inv(Bn + self.tol * np.eye(B.shape[0])) * s[None, :]
-                out[k] = 0.5 * (K + K.T)
-        return Kq, Kw
 
     # -- online ---------------------------------------------------------------------------
     def _terms(self, req: SolveRequest) -> None:
@@ -336,7 +264,7 @@ class RealtimeStrategy:
         if np.count_nonzero(todo):
             k = np.nonzero(todo)[0]
             H = (Hd[k, 0], h01[k], Hd[k, 1])
-            vk, uk = _box_qp(H, (gp[k, 0], gp[k, 1]), c0[k], lo, hi)
+            vk, uk = box_qp(H, (gp[k, 0], gp[k, 1]), c0[k], lo, hi)
             vals[k] = np.where(vk <= cmax[k], vk, np.inf)
             U[k] = uk
         return vals, U, cmax
@@ -445,15 +373,14 @@ class RealtimeStrategy:
     def certificate(self, sol: RealtimeSolution, req: SolveRequest) -> Certificate:
         """Certificate of a scaled shape for this sample (same tests as ``certify``).
 
-        (17): its normalised matrix is ``[[1, cn'], [cn, Dn]]`` with ``Dn`` the shape's
-        normalised diagonal blocks (independent of ``c``), so ``lambda_min >= -tol`` iff
-        ``Dn + tol I > 0`` (true for a certified shape) and the Schur complement
-        ``1 + tol - cn' (Dn + tol I)^-1 cn >= 0``: a few products with the per-shape
-        :meth:`_schur17` matrices instead of an eigenvalue decomposition (same acceptance;
-        ``min_eigs["17"]`` is ``1 - cn' (Dn + tol I)^-1 cn (1 + tol)``-type margin
-        ``>= -tol`` exactly when the eigenvalue is; a rejected candidate reports the
-        eigenvalue). (18'), (19), Q, W: the shape's stored values (they do not change with
-        ``c`` or the sample). Then (19)'s bound on ``X`` and (20).
+        (17): its normalised matrix is ``[[1, cn'], [cn, Dn]]`` (``Dn``: the shape's normalised
+        diagonal blocks), so ``lambda_min >= -tol`` iff the Schur complement ``1 + tol -
+        cn' (Dn + tol I)^-1 cn >= 0`` (``Dn + tol I > 0`` for a certified shape): a few
+        products with :func:`~scv_qmm.realtime_shapes.schur17`'s matrices, the same acceptance
+        as the eigenvalue test (tests/unit/controller/test_qmm_certificate_schur.py).
+        ``min_eigs["17"]`` is that margin (``>= -tol`` exactly when the eigenvalue is); a
+        rejected candidate reports the eigenvalue. (18'), (19), Q, W: the shape's stored values
+        (independent of ``c`` and the sample); then (19)'s bound on ``X`` and (20).
         """
         k, c = sol.shape, sol.gamma
         u0, u1 = sol.u.tolist()
@@ -485,30 +412,3 @@ class RealtimeStrategy:
         if u0 < lo0 - TOL_U or u1 < lo1 - TOL_U or u0 > hi0 + TOL_U or u1 > hi1 + TOL_U:
             return Certificate(False, worst, eig, "(20) first move outside the bounds")
         return Certificate(True, worst, eig, "")
-
-
-def _box_qp(H: tuple, g: tuple, c0: np.ndarray, lo: np.ndarray, hi: np.ndarray
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """``min u'Hu + 2 g'u + c0`` over the box ``lo <= u <= hi`` for stacked 2-D problems.
-
-    The unconstrained minimiser lies outside the box (caller's case), so the minimum is on
-    the boundary: the best of the four edges, each a clipped 1-D minimisation.
-    """
-    h00, h01, h11 = H
-    g0, g1 = g
-    best = np.full(c0.shape, np.inf)
-    U = np.zeros(c0.shape + (2,))
-    for j in (0, 1):
-        for b in (lo[j], hi[j]):
-            if j == 0:
-                u0 = np.full(c0.shape, b)
-                u1 = np.clip(-(g1 + h01 * b) / h11, lo[1], hi[1])
-            else:
-                u1 = np.full(c0.shape, b)
-                u0 = np.clip(-(g0 + h01 * b) / h00, lo[0], hi[0])
-            v = h00 * u0 * u0 + 2.0 * h01 * u0 * u1 + h11 * u1 * u1 \
-                + 2.0 * (g0 * u0 + g1 * u1) + c0
-            better = v < best
-            best = np.where(better, v, best)
-            U[better] = np.column_stack([u0, u1])[better]
-    return best, U
