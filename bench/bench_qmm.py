@@ -22,6 +22,13 @@ Usage::
 
     .venv/bin/python bench/bench_qmm.py [--T 1.2] [--T-rt 10] [--k-rc 1.0] [--fmu-dir DIR]
         [--repeat 3] [--no-baselines] [--no-orchestrate] [--json out.json]
+    .venv/bin/python bench/bench_qmm.py --units [--repeat 3]
+
+``--units`` prints only the machine-independent figure of issue 15: the thread CPU time of the
+default controller's step (``make_controller(ControllerSettings())``: realtime_augmented,
+command latency auto) over the paper 1 m step against the plant core (1250 samples), in units
+of one 16x16 ``np.linalg.eigvalsh`` timed in the same process (median of 2000 calls before and
+after each loop), median and p99, ``--repeat`` loops.
 
 References
 ----------
@@ -132,6 +139,43 @@ def _realtime_loop(T: float, k_Rc: float, mode: str = "realtime", composed: bool
         times.append(r.solve_time)
         statuses.append(r.status)
     return times, cpu, statuses, build
+
+
+def _unit(n: int = 2000) -> float:
+    """Thread CPU time of one 16x16 ``np.linalg.eigvalsh`` (median of ``n``) [s]."""
+    A = np.random.default_rng(0).standard_normal((16, 16))
+    A = A + A.T
+    ts = []
+    for _ in range(n):
+        c0 = time.thread_time()
+        np.linalg.eigvalsh(A)
+        ts.append(time.thread_time() - c0)
+    return float(np.median(ts))
+
+
+def _units(repeat: int, k_Rc: float) -> list[dict]:
+    """Default controller step in units (see ``--units``), one dict per loop."""
+    runs = []
+    for _ in range(max(repeat, 1)):
+        u0 = _unit()
+        _, cpu, statuses, _ = _realtime_loop(10.0, k_Rc, ControllerSettings().mode, True)
+        unit = 0.5 * (u0 + _unit())
+        c = np.asarray(cpu)
+        runs.append({"unit_us": unit * 1e6, "median_ms": float(np.median(c)) * 1e3,
+                     "p99_ms": float(np.percentile(c, 99)) * 1e3,
+                     "median_units": float(np.median(c)) / unit,
+                     "p99_units": float(np.percentile(c, 99)) / unit,
+                     "certified": int(np.sum(np.asarray(statuses) == 0)), "samples": c.size})
+    return runs
+
+
+def _print_units(runs: list[dict]) -> None:
+    print("default controller step (make_controller, realtime_augmented, latency auto), paper "
+          "1 m step, thread CPU time; unit = one 16x16 eigvalsh:")
+    for i, r in enumerate(runs):
+        print(f"  run {i}: median {r['median_units']:.2f} units ({r['median_ms']:.3f} ms), p99 "
+              f"{r['p99_units']:.2f} units ({r['p99_ms']:.3f} ms); unit {r['unit_us']:.1f} us; "
+              f"certified {r['certified']} of {r['samples']}")
 
 
 def _orchestrate(fmu_dir: Path | None, repeat: int) -> dict:
@@ -290,10 +334,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="orchestrate.py runs")
     ap.add_argument("--no-orchestrate", action="store_true", help="skip the orchestrate.py run")
     ap.add_argument("--json", type=Path, help="also write the numbers to this file")
+    ap.add_argument("--units", action="store_true",
+                    help="only the default controller's step in eigvalsh units (issue 15)")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore", UserWarning)
     print(f"{datetime.datetime.now().isoformat(timespec='seconds')}  {_machine()}")
     print(f"at start: {_load()} (the machine is shared: wall times include other processes)")
+    if args.units:
+        runs = _units(args.repeat, args.k_rc)
+        _print_units(runs)
+        print(f"at end: {_load()}")
+        if args.json:
+            args.json.write_text(json.dumps({"machine": _machine(), "units": runs}, indent=2))
+        return 0
     rt_ctl = QMMController(ControllerSettings(mode="realtime"))
     res = {"date": datetime.datetime.now().isoformat(timespec="seconds"), "machine": _machine(),
            "load_start": _load(), "python_import_s": t_import, "cvxpy": cp.__version__,
