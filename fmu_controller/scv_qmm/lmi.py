@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["arrow", "lmi17_parts", "lmi17_diag", "lmi17", "lmi17_value", "lmi18_layout", "lmi18", "lmi19_layout",
+__all__ = ["np_bmat", "arrow", "lmi17_parts", "lmi17_diag", "lmi17", "lmi17_value", "lmi18_layout", "lmi18", "lmi19_layout",
            "lmi19", "psd_sqrt", "delay_basis", "delay_gain", "ScaledProblem"]
 
 
@@ -59,10 +59,26 @@ def psd_sqrt(M: np.ndarray) -> np.ndarray:
     return (V * np.sqrt(np.clip(lam, 0.0, None))) @ V.T
 
 
+def np_bmat(rows: list[list[np.ndarray]]) -> np.ndarray:
+    """``np.block`` for a list of rows of 2-D blocks, by preallocation and assignment (the same
+    matrix, several times faster for the small LMI blocks; a numpy ``bmat`` for the layouts)."""
+    heights = [np.shape(r[0])[0] for r in rows]
+    widths = [np.shape(b)[1] for b in rows[0]]
+    M = np.empty((sum(heights), sum(widths)))
+    i = 0
+    for h, r in zip(heights, rows):
+        j = 0
+        for w, b in zip(widths, r):
+            M[i:i + h, j:j + w] = b
+            j += w
+        i += h
+    return M
+
+
 def arrow(border: list, diag: list, bmat, col) -> object:
     """The block layout of (17): ``[[1, b_1', ..., b_n'], [b_1, D_1, 0, ...], ..., [b_n, 0, ..., D_n]]``.
 
-    Generic over numpy and cvxpy: ``bmat`` is ``np.block`` or ``cp.bmat``, ``col`` turns a
+    Generic over numpy and cvxpy: ``bmat`` is :func:`np_bmat` (``np.block``) or ``cp.bmat``, ``col`` turns a
     border vector into a column (``v.reshape(-1, 1)`` / ``cp.reshape(v, (n, 1))``).
     """
     first = [col(b) for b in border]
@@ -121,7 +137,7 @@ def lmi17(gamma: float, u: np.ndarray, Q: np.ndarray, W: np.ndarray, xs: list[np
     Nb = np.eye(4) if Nb is None else Nb
     m = Phi @ xs[0] + Gd @ xs[d] + G @ u
     border, diag = lmi17_parts(gamma, Q, W, Q1h @ xs[0], Rh @ u, m, [Nb.T @ x for x in xs[:d]])
-    return arrow(border, diag, np.block, lambda v: v.reshape(-1, 1))
+    return arrow(border, diag, np_bmat, lambda v: v.reshape(-1, 1))
 
 
 def lmi17_value(gamma: float, u: np.ndarray, Q: np.ndarray, W: np.ndarray,
@@ -192,7 +208,7 @@ def lmi18(gamma: float, Q: np.ndarray, W: np.ndarray, Y: np.ndarray, Phi: np.nda
     basis ``Nb`` the delayed blocks act on ``Nb' x`` (``A_d W -> H W``, ``Q -> Q Nb``).
     """
     Nb = np.eye(4) if Nb is None else Nb
-    return lmi18_layout(gamma, Q, W, Y, Phi, G, delay_gain(Gd, Nb), Nb, Q1h, Rh, np.block)
+    return lmi18_layout(gamma, Q, W, Y, Phi, G, delay_gain(Gd, Nb), Nb, Q1h, Rh, np_bmat)
 
 
 def lmi19_layout(X, Y, Q, bmat) -> object:
@@ -202,7 +218,7 @@ def lmi19_layout(X, Y, Q, bmat) -> object:
 
 def lmi19(X: np.ndarray, Y: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """Numeric matrix of (19), shape (6, 6)."""
-    return lmi19_layout(X, Y, Q, np.block)
+    return lmi19_layout(X, Y, Q, np_bmat)
 
 
 def delay_basis(Gds: list[np.ndarray], tol: float = 1e-9) -> np.ndarray:

@@ -40,7 +40,7 @@ import numpy as np
 
 from .certificate import TOL_U, Certificate, Solution
 from .solver import SolveOutcome, SolveRequest
-from .lmi import arrow, lmi17_parts, psd_sqrt
+from .lmi import arrow, lmi17_parts, np_bmat, psd_sqrt
 from .realtime_shapes import RealtimeSolution, box_qp, schur17, shape_certificate
 from .realtime_table import (REGENERATE, RealtimeTableError, ShapeTable, design_mismatch,
                              load_table, table_path)
@@ -366,7 +366,7 @@ class RealtimeStrategy:
         m = Phi @ xs[0] + Gd @ xs[d] + G @ u
         border, diag = lmi17_parts(c, c * self._Q0[k], c * self._W0[k], self.Q1h @ xs[0],
                                    self.Rh @ u, m, [self.Nb.T @ x for x in xs[:d]])
-        M = arrow(border, diag, np.block, lambda v: v.reshape(-1, 1))
+        M = arrow(border, diag, np_bmat, lambda v: v.reshape(-1, 1))
         s = 1.0 / np.sqrt(np.diag(M))
         return s[:, None] * M * s[None, :]
 
