@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .certificate import Certificate, Solution, certify
+from .lmi import lmi17_value
 from .reference import RefPoint
 from .solver import SolveOutcome, SolveRequest, Solver
 
@@ -97,14 +98,8 @@ class OnlineSolve:
             if cert is None or not cert.ok:
                 return st.solve(req, None, check)
             cand, iters = out.solution, out.iterations
-        x0 = req.xs[0]
-        Phi, Gd, _ = req.current
-        m = Phi @ x0 + Gd @ req.xs[self.d]
-        rho = float(x0 @ (st.Q1h @ st.Q1h) @ x0) / cand.gamma \
-            + float(m @ np.linalg.solve(cand.Q, m))
-        for x in req.xs[:self.d]:
-            r = st.Nb.T @ x
-            rho += float(r @ np.linalg.solve(cand.W, r))
+        rho = lmi17_value(cand.gamma, np.zeros(2), cand.Q, cand.W, req.xs, req.current, st.Q1h,
+                          st.Rh, st.Nb)
         c_max = 1.0 / max(float(np.max(np.diag(cand.X) / np.maximum(req.tail**2, 1e-300))),
                           1e-300)
         c = min(max(2.0 * rho, 1e-6), c_max)

@@ -15,12 +15,12 @@ scale ``c > 0``, take ``gamma = c``, ``(Q, W, Y, X) = c S``:
 * (19)'s bound gives ``c <= c_max = min_j tail_j^2 / X0_jj``; (20) is the box on ``u``.
 
 So the best ``gamma`` of a shape is ``min phi(u)`` over the box (a 2-D box QP, closed form),
-feasible when ``<= c_max``. Every shape of the table is evaluated at every sample (vectorised,
-``N`` shapes in a few matrix products); the smallest feasible one is taken, ``c`` backed off by
-``1e-8`` relative, and (17) is rebuilt and eigen-checked for that sample. Candidates failing
-are skipped (up to :data:`MAX_TRIES`, then the previous certified shape, the candidate of the
-recursive-feasibility argument); when none is certified the controller's documented fallback
-applies (status 2). Recursive feasibility: see ``docs/realtime.md``.
+feasible when ``<= c_max``. Every shape is evaluated at every sample (one product of the
+stacked ``Q0^-1``); the smallest feasible one is taken, ``c`` backed off by ``1e-8`` relative,
+and (17) is checked for that sample (its Schur complement, the same acceptance as the
+eigenvalue test). Candidates failing are skipped (up to :data:`MAX_TRIES`, then the previous
+certified shape, the candidate of the recursive-feasibility argument); when none is certified
+the controller's documented fallback applies (status 2). See ``docs/realtime.md``.
 
 References
 ----------
@@ -34,12 +34,12 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
-from .certificate import TOL_PD, TOL_U, Certificate, Solution, normalised_min_eig
-from .lmi import lmi18, lmi19, psd_sqrt
+from .certificate import TOL_U, Certificate, Solution
+from .lmi import arrow, lmi17_parts, np_bmat, psd_sqrt
+from .realtime_shapes import RealtimeSolution, box_qp, schur17, shape_certificate
 from .realtime_table import REGENERATE, RealtimeTableError, ShapeTable
 from .solver import SolveOutcome, SolveRequest
 
@@ -56,19 +56,6 @@ GAMMA_FLOOR = 1e-30
 
 class RealtimeTableWarning(UserWarning):
     """The shipped table does not fit the settings; a smaller one was computed."""
-
-
-@dataclass(frozen=True)
-class RealtimeSolution(Solution):
-    """A scaled shape: the variables of :class:`Solution`, plus the shape index and its gain."""
-
-    shape: int = -1
-    gain: np.ndarray | None = None
-
-    @property
-    def F(self) -> np.ndarray:
-        """State feedback ``F = Y Q^-1 = Y0 Q0^-1`` (precomputed per shape), shape (2, 4)."""
-        return self.gain if self.gain is not None else super().F
 
 
 class RealtimeStrategy:
@@ -115,8 +102,8 @@ class RealtimeStrategy:
         self._check_basis()
         keep, self.rejected, self.shape_eigs = [], [], []
         for i in range(len(table)):
-            eig, reason = self._shape_certificate(table.Q[i], table.W[i], table.Y[i],
-                                                  table.X[i])
+            eig, reason = shape_certificate(table.Q[i], table.W[i], table.Y[i], table.X[i],
+                                            self.vertices, self.Q1h, self.Rh, self.Nb, self.tol)
             if reason:
                 self.rejected.append((i, table.origins[i], reason))
             else:
@@ -155,24 +142,6 @@ class RealtimeStrategy:
                                          "the rows of the vertex A_d models; regenerate it "
                                          f"with `{REGENERATE}`")
 
-    def _shape_certificate(self, Q, W, Y, X) -> tuple[dict, str]:
-        """State-independent part of the certificate of one shape (``gamma = 1``)."""
-        if not all(np.all(np.isfinite(a)) for a in (Q, W, Y, X)):
-            return {}, "non-finite shape"
-        eig = {"Q": normalised_min_eig(Q), "W": normalised_min_eig(W)}
-        for i, (Phi, Gd, G) in enumerate(self.vertices):
-            eig[f"18.{i}"] = normalised_min_eig(lmi18(1.0, Q, W, Y, Phi, Gd, G, self.Q1h,
-                                                      self.Rh, self.Nb))
-        eig["19"] = normalised_min_eig(lmi19(X, Y, Q))
-        if eig["Q"] <= TOL_PD or eig["W"] <= TOL_PD:
-            return eig, "Q or W not positive definite"
-        bad = [k for k, v in eig.items() if k not in ("Q", "W") and v < -self.tol]
-        if bad:
-            return eig, f"LMI {bad[0]} violated ({eig[bad[0]]:.3g})"
-        if np.any(np.diag(X) <= 0.0):
-            return eig, "X has a non-positive diagonal"
-        return eig, ""
-
     def _prepare(self, table: ShapeTable, keep: list[int]) -> None:
         """Per-shape constants of the online step (read-only arrays)."""
         idx = np.asarray(keep, dtype=int)
@@ -189,32 +158,55 @@ class RealtimeStrategy:
         self._F0 = np.einsum("nij,njk->nik", self._Y0, Qi)
         self._worst = np.array([min(v for k, v in e.items() if k not in ("Q", "W"))
                                 for e in self.shape_eigs])
-        # normalised diagonal blocks of (17) per shape (independent of c, see _check17)
-        d = self.d
-        m = 11 + r * d
-        self._sq0 = np.ones((n, m - 1))
-        self._T17 = np.zeros((n, m, m))
-        self._T17[:, 0, 0] = 1.0
-        for k in range(n):
-            blocks = [np.eye(4), np.eye(2), self._Q0[k]] + [self._W0[k]] * d
-            dg = np.concatenate([np.diag(b) for b in blocks])
-            s = 1.0 / np.sqrt(dg)
-            j = 1
-            for b in blocks:
-                nb = b.shape[0]
-                self._T17[k, j:j + nb, j:j + nb] = s[j - 1:j - 1 + nb, None] * b \
-                    * s[None, j - 1:j - 1 + nb]
-                j += nb
-            self._sq0[k] = np.sqrt(dg)
+        self._worst_f = [float(w) for w in self._worst]
+        self._X0t = [(float(a), float(b)) for a, b in self._X0d]
+        self._details = [f"realtime: shape {k} ({self.origins[k]})" for k in range(n)]
+        self._Kq, self._Kw = schur17(self._Q0, self._W0, self.d, self.tol)
         for a in (self._Q0, self._W0, self._Y0, self._X0, self._Qi16, self._Wi, self._X0d,
-                  self._F0, self._T17, self._sq0, self._worst):
+                  self._F0, self._Kq, self._Kw, self._worst):
             a.flags.writeable = False
+        self._shapes = (self._Q0, self._W0, self._Y0, self._X0)
         self._R = self.R
+        R = 0.5 * (self.R + self.R.T)
+        self._Rd = np.array([self.R[0, 0], self.R[1, 1]])
+        self._r01 = 0.5 * (self.R[0, 1] + self.R[1, 0])
+        self._Rf = (float(R[0, 0]), float(R[0, 1]), float(R[1, 1]))
+        self._NbT = self.Nb.T
+        self._M3 = np.zeros((4, 3))                 # [G | f] of the sample
+        self._K4 = np.zeros((4, 4, 3, 3))           # its outer products, (16, 9) as _K16
+        self._K16 = self._K4.reshape(16, 9)
+        self._Mv = (self._M3[:, None, :, None], self._M3[None, :, None, :])
+        self._wreq, self._tkey, self._cmax = None, None, None
 
     # -- online ---------------------------------------------------------------------------
+    def _terms(self, req: SolveRequest) -> None:
+        """The sample's terms shared by :meth:`shape_values` and :meth:`certificate`:
+        ``f = Phi x(k) + Gd x(k-d)``, ``S = sum_i r_i r_i'`` and ``x'Q1x``."""
+        xs, d = req.xs, self.d
+        Phi, Gd, G = req.current
+        x0 = xs[0]
+        f = Phi @ x0 + Gd @ xs[d]
+        Rs = self._NbT @ np.array(xs[:d]).T
+        self._wreq, self._wf, self._wG = req, f, G
+        self._wS = (Rs @ Rs.T).ravel()
+        self._wq = float(x0 @ self.Q1 @ x0)
+
+    def _cmax_of(self, tail: np.ndarray) -> np.ndarray:
+        """``min_j tail_j^2 / X0_jj`` per shape (kept while the tail does not change)."""
+        key = tail.tolist()
+        if key != self._tkey:
+            C = (tail * tail) / self._X0d
+            self._cmax = np.minimum(C[:, 0], C[:, 1])
+            self._cmax.flags.writeable = False
+            self._tkey = key
+        return self._cmax
+
     def shape_values(self, req: SolveRequest, full: bool = True
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Best ``gamma`` of every shape for one sample (the 2-D box QP in closed form).
+
+        ``phi_S(u) = u'Hu + 2 g'u + c0`` per shape, from one product of the stacked
+        ``Q0^-1`` with the outer products of ``[G | f]`` (``f = Phi x(k) + Gd x(k-d)``).
 
         Parameters
         ----------
@@ -231,39 +223,35 @@ class RealtimeStrategy:
         U : ndarray, shape (N, 2)
             Minimising first move per shape [rad].
         cmax : ndarray, shape (N,)
-            ``min_j tail_j^2 / X0_jj``.
+            ``min_j tail_j^2 / X0_jj`` (read-only).
         """
-        xs, d = req.xs, self.d
-        Phi, Gd, G = req.current
-        x0 = xs[0]
-        f = Phi @ x0 + Gd @ xs[d]
-        Rs = self.Nb.T @ np.column_stack(xs[:d])
-        B = np.empty((16, 7))
-        B[:, :4] = (G[:, None, :, None] * G[None, :, None, :]).reshape(16, 4)
-        B[:, 4:6] = (G[:, None, :] * f[None, :, None]).reshape(16, 2)
-        B[:, 6] = np.outer(f, f).ravel()
-        P = self._Qi16 @ B
-        R = self._R
-        h00, h01, h11 = P[:, 0] + R[0, 0], P[:, 1] + 0.5 * (R[0, 1] + R[1, 0]), P[:, 3] + R[1, 1]
-        g0, g1 = P[:, 4], P[:, 5]
-        c0 = P[:, 6] + self._Wi @ (Rs @ Rs.T).ravel() + float(x0 @ self.Q1 @ x0)
-        det = h00 * h11 - h01 * h01
-        u0 = (h01 * g1 - h11 * g0) / det
-        u1 = (h01 * g0 - h00 * g1) / det
-        phi = c0 + g0 * u0 + g1 * u1
+        self._terms(req)
+        M = self._M3
+        M[:, :2] = self._wG
+        M[:, 2] = self._wf
+        np.multiply(*self._Mv, out=self._K4)
+        P = self._Qi16 @ self._K16          # columns (a, b) = 3a + b of [G0, G1, f]
+        Hd = P[:, 0:5:4] + self._Rd         # h00, h11
+        h01 = P[:, 1] + self._r01
+        gp = P[:, 2:6:3]                    # g0, g1
+        c0 = P[:, 8] + self._Wi @ self._wS + self._wq
+        det = Hd[:, 0] * Hd[:, 1] - h01 * h01
+        U = (h01[:, None] * P[:, 5::-3] - Hd[:, ::-1] * gp) / det[:, None]
+        GU = gp * U
+        phi = c0 + GU[:, 0] + GU[:, 1]
         lo, hi = req.u_lo, req.u_hi
-        inbox = (u0 >= lo[0]) & (u0 <= hi[0]) & (u1 >= lo[1]) & (u1 <= hi[1])
-        t2 = req.tail * req.tail
-        cmax = np.minimum(t2[0] / self._X0d[:, 0], t2[1] / self._X0d[:, 1])
-        vals = np.where(inbox & (phi <= cmax), phi, np.inf)
-        U = np.column_stack([u0, u1])
-        todo = ~inbox & (phi <= cmax)
-        if not full and todo.any():
-            todo &= phi < vals.min()
-        if todo.any():
+        ok = (U >= lo) & (U <= hi)
+        inbox = ok[:, 0] & ok[:, 1]
+        cmax = self._cmax_of(req.tail)
+        feas = phi <= cmax
+        vals = np.where(inbox & feas, phi, np.inf)
+        todo = feas > inbox                 # feasible, minimiser outside the box
+        if not full and np.count_nonzero(todo):
+            todo &= phi < vals[vals.argmin()]
+        if np.count_nonzero(todo):
             k = np.nonzero(todo)[0]
-            H = (h00[k], h01[k], h11[k])
-            vk, uk = _box_qp(H, (g0[k], g1[k]), c0[k], lo, hi)
+            H = (Hd[k, 0], h01[k], Hd[k, 1])
+            vk, uk = box_qp(H, (gp[k, 0], gp[k, 1]), c0[k], lo, hi)
             vals[k] = np.where(vk <= cmax[k], vk, np.inf)
             U[k] = uk
         return vals, U, cmax
@@ -282,28 +270,49 @@ class RealtimeStrategy:
         t0 = time.perf_counter()
         with np.errstate(all="ignore"):
             vals, U, cmax = self.shape_values(req, full=False)
+        k = int(vals.argmin())              # the first candidate (unless all are infeasible)
+        cert = None
+        if math.isfinite(float(vals[k])):
+            sol, cert = self._candidate(k, vals, U, cmax, req)
+            if cert.ok:
+                self.last_tries = 1
+                return (SolveOutcome("solved", sol, self._details[k], 1,
+                                     time.perf_counter() - t0), cert)
+        return self._solve_rest(req, prev, (vals, U, cmax), k, cert, t0)
+
+    def _candidate(self, k: int, vals: np.ndarray, U: np.ndarray, cmax: np.ndarray,
+                   req: SolveRequest) -> tuple[RealtimeSolution, Certificate]:
+        v = float(vals[k])
+        c = min(max(v * (1.0 + BACKOFF), GAMMA_FLOOR), float(cmax[k]))
+        if c < v:
+            c = v
+        sol = self.solution(k, c, U[k])
+        return sol, self.certificate(sol, req)
+
+    def _solve_rest(self, req: SolveRequest, prev: Solution | None, values: tuple,
+                    first: int, cert: Certificate | None, t0: float
+                    ) -> tuple[SolveOutcome, Certificate | None]:
+        """The candidates after the best one (``first``, certificate ``cert``, None if it
+        was infeasible): the next in order of gamma, then ``prev``'s shape."""
+        vals, U, cmax = values
+        tried = 0 if cert is None else 1
         order = [int(k) for k in np.argsort(vals)[:MAX_TRIES]]
         kp = self.shape_index(prev)
         if kp >= 0 and kp not in order:
             order.append(kp)
-        cert, tried = None, 0
         for k in order:
+            if k == first and tried:
+                continue
             if k == kp and not math.isfinite(float(vals[k])):
                 with np.errstate(all="ignore"):   # skipped by full=False: evaluate it exactly
                     vals, U, cmax = self.shape_values(req, full=True)
-            v = float(vals[k])
-            if not math.isfinite(v):
+            if not math.isfinite(float(vals[k])):
                 continue
             tried += 1
-            c = min(max(v * (1.0 + BACKOFF), GAMMA_FLOOR), float(cmax[k]))
-            if c < v:
-                c = v
-            sol = self.solution(int(k), c, U[k])
-            cert = self.certificate(sol, req)
+            sol, cert = self._candidate(k, vals, U, cmax, req)
             if cert.ok:
                 self.last_tries = tried
-                return (SolveOutcome("solved", sol, f"realtime: shape {int(k)} "
-                                     f"({self.origins[k]})", tried,
+                return (SolveOutcome("solved", sol, self._details[k], tried,
                                      time.perf_counter() - t0), cert)
         self.last_tries = tried
         why = ("no table shape satisfies (17) with (19)/(20) at this sample" if tried == 0
@@ -331,64 +340,62 @@ class RealtimeStrategy:
 
     def solution(self, k: int, c: float, u: np.ndarray) -> RealtimeSolution:
         """Shape ``k`` scaled by ``c`` with first move ``u`` (original coordinates)."""
-        return RealtimeSolution(c, np.array(u, dtype=float), c * self._Q0[k], c * self._W0[k],
-                                c * self._Y0[k], c * self._X0[k], int(k), self._F0[k])
+        return RealtimeSolution.scaled(c, np.array(u, dtype=float), int(k), self._shapes,
+                                       self._F0[k])
+
+    def lmi17_normalised(self, k: int, c: float, u: np.ndarray, req: SolveRequest
+                         ) -> np.ndarray:
+        """(17) of shape ``k`` scaled by ``c`` at first move ``u``, diagonally normalised
+        (assembled from :func:`~scv_qmm.lmi.lmi17_parts`; used for the eigenvalue of a
+        rejected candidate and by the tests)."""
+        xs, d = req.xs, self.d
+        Phi, Gd, G = req.current
+        m = Phi @ xs[0] + Gd @ xs[d] + G @ u
+        border, diag = lmi17_parts(c, c * self._Q0[k], c * self._W0[k], self.Q1h @ xs[0],
+                                   self.Rh @ u, m, [self.Nb.T @ x for x in xs[:d]])
+        M = arrow(border, diag, np_bmat, lambda v: v.reshape(-1, 1))
+        s = 1.0 / np.sqrt(np.diag(M))
+        return s[:, None] * M * s[None, :]
 
     def certificate(self, sol: RealtimeSolution, req: SolveRequest) -> Certificate:
         """Certificate of a scaled shape for this sample (same tests as ``certify``).
 
-        (17) is rebuilt from the sample data and eigen-checked: its diagonal normalisation is
-        ``1`` for the first row and ``sqrt(c) sqrt(diag(S-blocks))`` for the others, so the
-        normalised matrix is the shape's normalised block diagonal (stored) bordered by
-        ``col / sqrt(c diag)``. (18'), (19), Q, W: the shape's stored values (they do not
-        change with ``c`` or the sample). Then (19)'s bound on ``X`` and (20).
+        (17): its normalised matrix is ``[[1, cn'], [cn, Dn]]`` (``Dn``: the shape's normalised
+        diagonal blocks), so ``lambda_min >= -tol`` iff the Schur complement ``1 + tol -
+        cn' (Dn + tol I)^-1 cn >= 0`` (``Dn + tol I > 0`` for a certified shape): a few
+        products with :func:`~scv_qmm.realtime_shapes.schur17`'s matrices, the same acceptance
+        as the eigenvalue test (tests/unit/controller/test_qmm_certificate_schur.py).
+        ``min_eigs["17"]`` is that margin (``>= -tol`` exactly when the eigenvalue is); a
+        rejected candidate reports the eigenvalue. (18'), (19), Q, W: the shape's stored values
+        (independent of ``c`` and the sample); then (19)'s bound on ``X`` and (20).
         """
-        k, c, u = sol.shape, sol.gamma, sol.u
-        if not (math.isfinite(c) and c > 0.0 and np.all(np.isfinite(u))):
+        k, c = sol.shape, sol.gamma
+        u0, u1 = sol.u.tolist()
+        if not (math.isfinite(c) and c > 0.0 and math.isfinite(u0) and math.isfinite(u1)):
             return Certificate(False, -np.inf, {}, "non-finite solution")
-        xs, d = req.xs, self.d
-        Phi, Gd, G = req.current
-        m = Phi @ xs[0] + Gd @ xs[d] + G @ u
-        col = np.concatenate([self.Q1h @ xs[0], self.Rh @ u, m,
-                              (self.Nb.T @ np.column_stack(xs[:d])).T.ravel()])
-        M = self._T17[k].copy()
-        cn = col / (math.sqrt(c) * self._sq0[k])
-        M[0, 1:] = cn
-        M[1:, 0] = cn
-        e17 = float(np.linalg.eigvalsh(M)[0])
+        if self._wreq is not req:
+            self._terms(req)
+        tol = self.tol
+        R00, R01, R11 = self._Rf
+        m = self._wf + self._wG @ sol.u
+        quad = (self._wq + R00 * u0 * u0 + 2.0 * R01 * u0 * u1 + R11 * u1 * u1) / (1.0 + tol) \
+            + float(m @ (self._Kq[k] @ m)) + float(self._Kw[k].ravel() @ self._wS)
+        margin = c * (1.0 + tol) - quad
+        e17 = margin / c - tol
+        if not margin >= 0.0:
+            with np.errstate(all="ignore"):
+                M = self.lmi17_normalised(k, c, sol.u, req)
+                e17 = float(np.linalg.eigvalsh(M)[0]) if np.all(np.isfinite(M)) else -np.inf
         eig = {**self.shape_eigs[k], "17": e17}
-        worst = min(e17, float(self._worst[k]))
-        if not math.isfinite(e17) or e17 < -self.tol:
+        worst = min(e17, self._worst_f[k])
+        if not margin >= 0.0:
             return Certificate(False, worst, eig, f"LMI 17 violated ({e17:.3g})")
-        if np.any(c * self._X0d[k] > req.tail**2 * (1.0 + self.tol) + 1e-300):
+        t0, t1 = req.tail.tolist()
+        X0, X1 = self._X0t[k]
+        if c * X0 > t0 * t0 * (1.0 + tol) + 1e-300 or c * X1 > t1 * t1 * (1.0 + tol) + 1e-300:
             return Certificate(False, worst, eig, "(19) X_jj exceeds the tail bound")
-        if np.any(u < req.u_lo - TOL_U) or np.any(u > req.u_hi + TOL_U):
+        lo0, lo1 = req.u_lo.tolist()
+        hi0, hi1 = req.u_hi.tolist()
+        if u0 < lo0 - TOL_U or u1 < lo1 - TOL_U or u0 > hi0 + TOL_U or u1 > hi1 + TOL_U:
             return Certificate(False, worst, eig, "(20) first move outside the bounds")
         return Certificate(True, worst, eig, "")
-
-
-def _box_qp(H: tuple, g: tuple, c0: np.ndarray, lo: np.ndarray, hi: np.ndarray
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """``min u'Hu + 2 g'u + c0`` over the box ``lo <= u <= hi`` for stacked 2-D problems.
-
-    The unconstrained minimiser lies outside the box (caller's case), so the minimum is on
-    the boundary: the best of the four edges, each a clipped 1-D minimisation.
-    """
-    h00, h01, h11 = H
-    g0, g1 = g
-    best = np.full(c0.shape, np.inf)
-    U = np.zeros(c0.shape + (2,))
-    for j in (0, 1):
-        for b in (lo[j], hi[j]):
-            if j == 0:
-                u0 = np.full(c0.shape, b)
-                u1 = np.clip(-(g1 + h01 * b) / h11, lo[1], hi[1])
-            else:
-                u1 = np.full(c0.shape, b)
-                u0 = np.clip(-(g0 + h01 * b) / h00, lo[0], hi[0])
-            v = h00 * u0 * u0 + 2.0 * h01 * u0 * u1 + h11 * u1 * u1 \
-                + 2.0 * (g0 * u0 + g1 * u1) + c0
-            better = v < best
-            best = np.where(better, v, best)
-            U[better] = np.column_stack([u0, u1])[better]
-    return best, U
