@@ -33,6 +33,7 @@ References
 """
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 
@@ -48,7 +49,7 @@ from .reference import RefPoint, govern
 from .settings import ControllerSettings, SettingsError
 from .solver import SolveOutcome, SolveRequest
 from .state import decode_state, encode_state
-from .status import Status, StepResult
+from .status import STATUS_NAMES, Status, StepResult
 
 __all__ = ["QMMController", "Z_REF_MAX", "X_MAX"]
 
@@ -99,6 +100,8 @@ class QMMController:
             raise SettingsError("QMMController needs an online solve or a backup part")
         self.settings, self.model, self.polytope = settings, model, polytope
         self.d, self.u_max = settings.delay, settings.u_max_vec
+        self._lo = -self.u_max
+        self._with_pi = settings.scheduling == "input"
         self.vertices = [(v.Phi, v.Gd, v.G) for v in polytope.models]
         self.online, self.backup, self.fallback = online, backup, fallback
         self.solver = None if online is None else online.solver
@@ -131,11 +134,12 @@ class QMMController:
         self.pi_raw: np.ndarray | None = None
         self.model_k: tuple | None = None
         self.reference: RefPoint | None = None
+        self._xi: tuple | None = None       # (reference, its augmented deviation) of the sample
         self.counts = {s.name: 0 for s in Status}
 
     def initial_command(self) -> np.ndarray:
         """Command before the first sample: the trim, saturated to ``u_max`` [rad], shape (2,)."""
-        return np.clip(self.model.u_trim, -self.u_max, self.u_max)
+        return self._clip(self.model.u_trim)
 
     def step(self, t: float, x_meas: object, z_ref: float, pi: object = None) -> StepResult:
         """One controller sample.
@@ -160,16 +164,23 @@ class QMMController:
             the sample (None before the first valid one).
         """
         t_start = time.perf_counter()
+        f = self.sample(t, x_meas, z_ref, pi)
+        return StepResult(f[0], f[1], f[2], time.perf_counter() - t_start, *f[3:])
+
+    def sample(self, t: float, x_meas: object, z_ref: float, pi: object = None) -> list:
+        """:meth:`step` without the result object: the fields of :class:`StepResult` but
+        ``solve_time``, as a list (``u, status, gamma, z_ref_applied, governed, solves,
+        iterations, pi, detail, aug_level``) that a composing controller may change before it
+        builds the one result of the sample. Never raises."""
         snapshot = (list(self._xh), list(self._rh))
         try:
-            res = self._step(t, x_meas, z_ref, pi)
+            f = self._step(t, x_meas, z_ref, pi)
         except Exception as exc:  # last-resort guard: step() must never raise (see docs)
             self._xh, self._rh = snapshot
-            res = self._hold(Status.FALLBACK_UNCERTIFIED, f"internal error: {exc!r}")
-        res = StepResult(**{**res.__dict__, "solve_time": time.perf_counter() - t_start})
-        self.counts[Status(res.status).name] += 1
+            f = self._hold(Status.FALLBACK_UNCERTIFIED, f"internal error: {exc!r}")
+        self.counts[STATUS_NAMES[f[1]]] += 1
         self._k += 1
-        return res
+        return f
 
     def solve(self, req: SolveRequest) -> tuple[SolveOutcome, Certificate | None]:
         """The online part's outcome and certificate for ``req`` (the last certified solution
@@ -179,13 +190,15 @@ class QMMController:
     def request(self, ref: RefPoint, current: tuple) -> SolveRequest:
         """This sample's :class:`SolveRequest` for the reference point ``ref``."""
         xs = self._deviations(ref)
-        return SolveRequest(xs, current, -self.u_max - ref.u_ff, self.u_max - ref.u_ff,
-                            ref.tail)
+        return SolveRequest(xs, current, self._lo - ref.u_ff, self.u_max - ref.u_ff, ref.tail)
 
     def deviation(self, ref: RefPoint | None = None) -> np.ndarray:
         """Augmented deviation ``xi = [x(k) - x_r(k); ...; x(k-d) - x_r(k-d)]`` (the same
         deviations as the online request); ``ref`` defaults to this sample's reference."""
-        return np.concatenate(self._deviations(self.reference if ref is None else ref))
+        ref = self.reference if ref is None else ref
+        if self._xi is None or self._xi[0] is not ref:
+            self._xi = (ref, np.concatenate(self._deviations(ref)))
+        return self._xi[1]
 
     @property
     def measurement(self) -> np.ndarray | None:
@@ -241,8 +254,9 @@ class QMMController:
         self.planner, self._sol = planner, sol
 
     # -- the pipeline ---------------------------------------------------------------------
-    def _step(self, t: object, x_meas: object, z_ref: object, pi: object) -> StepResult:
-        parsed = parse(t, x_meas, z_ref, pi, self.settings.scheduling == "input")
+    def _step(self, t: object, x_meas: object, z_ref: object, pi: object) -> list:
+        self._xi = None
+        parsed = parse(t, x_meas, z_ref, pi, self._with_pi)
         if isinstance(parsed, str):
             return self._hold(Status.BAD_INPUT, parsed)
         t, x, z_ref, p_in = parsed
@@ -264,9 +278,9 @@ class QMMController:
             gamma, level = 0.0, float(found.level)
             if found.certified and self.governor_iters is not None:
                 self._gov_z = ref.z
-            u = np.clip(u, -self.u_max, self.u_max)
-        if not np.all(np.isfinite(u)):
-            u, status = np.clip(self.model.u_trim, -self.u_max, self.u_max), Status.BAD_INPUT
+            u = self._clip(u)
+        if not (math.isfinite(u[0]) and math.isfinite(u[1])):
+            u, status = self._clip(self.model.u_trim), Status.BAD_INPUT
         self._u_last = u
         if self.online is not None and self.backup is not None:
             both = self.backup.refine(u, status, detail, ref, self.deviation(ref), self.u_max)
@@ -274,9 +288,8 @@ class QMMController:
                 u, status, applied, detail, level = both
                 gamma = gamma if applied else 0.0
                 self._u_last = u
-        return StepResult(u.copy(), int(status), float(gamma), 0.0, float(ref.z),
-                          bool(ref.z != z_ref), solves, iters, (float(pi_c[0]), float(pi_c[1])),
-                          detail, level)
+        return [u.copy(), int(status), float(gamma), float(ref.z), bool(ref.z != z_ref), solves,
+                iters, (float(pi_c[0]), float(pi_c[1])), detail, level]
 
     def _schedule(self, x: np.ndarray, p_in: np.ndarray | None) -> np.ndarray:
         """Record the measurement; the sample's clipped ``pi`` (and :attr:`model_k`)."""
@@ -303,7 +316,7 @@ class QMMController:
         """The online part's command: the certified move, else the fallback law."""
         if cert is not None and cert.ok:
             sol = outcome.solution
-            u = np.clip(ref.u_ff + sol.u, -self.u_max, self.u_max)
+            u = self._clip(ref.u_ff + sol.u)
             self._F, self._gamma, self._sol = sol.F, sol.gamma, sol
             if self.governor_iters is not None:
                 self._gov_z = ref.z
@@ -318,7 +331,7 @@ class QMMController:
         else:
             xs0 = self._xh[0] - (self._rh[0] if self.planner.shape_history else ref.x_ref)
             u = ref.u_ff + self._F @ xs0
-        return np.clip(u, -self.u_max, self.u_max), status, 0.0, detail
+        return self._clip(u), status, 0.0, detail
 
     def _govern(self, target: float, x: np.ndarray) -> tuple[RefPoint, tuple, int, int]:
         """Reference governor (see :func:`~scv_qmm.reference.govern`)."""
@@ -347,16 +360,20 @@ class QMMController:
             hist.insert(0, x.copy())
             del hist[self.d + 1:]
 
-    def _hold(self, status: Status, detail: str) -> StepResult:
+    def _hold(self, status: Status, detail: str) -> list:
         """Bad input: repeat the last command (trim before the first) and hold the history."""
         if self._xh:
             self._push(self._xh, self._xh[0])
             self._push(self._rh, self._rh[0])
         u = self.model.u_trim if self._u_last is None else self._u_last
-        u = np.clip(u, -self.u_max, self.u_max)
+        u = self._clip(u)
         self._u_last = u
         z = float(self._rh[0][0]) if self._rh else 0.0
-        return StepResult(u.copy(), int(status), 0.0, 0.0, z, False, 0, 0, (0.0, 0.0), detail)
+        return [u.copy(), int(status), 0.0, z, False, 0, 0, (0.0, 0.0), detail, -1.0]
+
+    def _clip(self, u: np.ndarray) -> np.ndarray:
+        """``u`` saturated to ``+-u_max`` (the same values as ``np.clip``)."""
+        return np.minimum(np.maximum(u, self._lo), self.u_max)
 
     def _solution(self, d: dict) -> Solution:
         if self.solver is None:

@@ -26,9 +26,10 @@ def parse(t: object, x_meas: object, z_ref: object, pi: object, with_pi: bool):
         return "malformed measurement, time or reference"
     if x.shape != (4,):
         return f"measurement must have 4 entries, got {x.size}"
-    if not (np.all(np.isfinite(x)) and math.isfinite(tf) and math.isfinite(zf)):
+    xl = x.tolist()
+    if not (all(map(math.isfinite, xl)) and math.isfinite(tf) and math.isfinite(zf)):
         return "non-finite measurement, time or reference"
-    if abs(zf) > Z_REF_MAX or float(np.max(np.abs(x))) > X_MAX:
+    if abs(zf) > Z_REF_MAX or max(map(abs, xl)) > X_MAX:
         return (f"reference beyond +-{Z_REF_MAX:g} m or measurement beyond +-{X_MAX:g} "
                 "(SI units): outside the vehicle model's range")
     p = None

@@ -34,7 +34,6 @@ References
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 
 import numpy as np
 
@@ -43,7 +42,7 @@ from .controller import QMMController
 from .latency import LatencyDetector, LatencyVotes
 from .settings import SettingsError
 from .state import decode_state, encode_state
-from .status import Status, StepResult
+from .status import STATUS_NAMES, Status, StepResult
 
 __all__ = ["CERTIFIES", "LatencyAwareController", "PROBE_MAX", "LATENCY1_POLYTOPE"]
 
@@ -134,25 +133,29 @@ class LatencyAwareController:
     def step(self, t: float, x_meas: object, z_ref: float, pi: object = None) -> StepResult:
         """One sample (see :meth:`QMMController.step`); never raises."""
         t_start = time.perf_counter()
-        r0 = self.law0.step(t, x_meas, z_ref, pi)
+        f = self.law0.sample(t, x_meas, z_ref, pi)   # the latency-0 law's fields (a list)
+        r0 = list(f)
         try:
-            res = self._compose(float(t), x_meas, r0)
+            self._compose(float(t), f)
         except Exception as exc:  # last-resort guard, as QMMController.step
-            res = replace(r0, u=np.clip(self._u_sent, -self.u_max, self.u_max),
-                          status=int(Status.FALLBACK_UNCERTIFIED),
-                          detail=f"internal error: {exc!r}")
-        self._u_sent = np.array(res.u, dtype=float)
+            f = r0
+            f[0] = np.clip(self._u_sent, -self.u_max, self.u_max)
+            f[1], f[8] = int(Status.FALLBACK_UNCERTIFIED), f"internal error: {exc!r}"
+        self._u_sent = np.array(f[0], dtype=float)
         self.law0.sent(self._u_sent)               # a held command repeats what was sent
         self.detector.sent(self._u_sent)
-        res = replace(res, solve_time=time.perf_counter() - t_start)
-        self.counts[Status(res.status).name] += 1
+        self.counts[STATUS_NAMES[f[1]]] += 1
         self._k += 1
-        return res
+        return StepResult(f[0], f[1], f[2], time.perf_counter() - t_start, *f[3:])
 
     # -- internals ----------------------------------------------------------------------
-    def _compose(self, t: float, x_meas: object, r0: StepResult) -> StepResult:
-        if r0.status == Status.BAD_INPUT:
-            return replace(r0, u=self._u_sent.copy())
+    # ``f``: the sample's result fields as :meth:`QMMController.sample` returns them
+    # (0 u, 1 status, 2 gamma, 3 z_ref_applied, 4 governed, 5 solves, 6 iterations, 7 pi,
+    # 8 detail, 9 aug_level), changed in place into what is sent.
+    def _compose(self, t: float, f: list) -> None:
+        if f[1] == Status.BAD_INPUT:
+            f[0] = self._u_sent.copy()
+            return
         law0 = self.law0
         clean = law0.pi_raw[0] == 0.0 and law0.pi_raw[1] == 0.0   # inside the cavity
         msg = self.votes.add(self.detector.observe(law0.measurement, law0.model_k, clean))
@@ -162,10 +165,8 @@ class LatencyAwareController:
             self._v = self._u_sent - ref.u_ff
         lat = self.latency
         if lat is None:
-            res = self._probe(r0)
-        elif lat == 0 or self.law1 is None:
-            res = r0
-        else:
+            self._probe(f)
+        elif lat == 1 and self.law1 is not None:
             sel = self.law1.select(np.concatenate([law0.deviation(ref), self._v]), ref.tail)
             u, detail = self.law1.law(ff_next, sel)
             status = Status.CERTIFIED if sel.certified else Status.FALLBACK_INFEASIBLE
@@ -173,13 +174,11 @@ class LatencyAwareController:
             u = np.clip(u, -self.u_max, self.u_max)
             if not np.all(np.isfinite(u)):
                 u, status = np.clip(ff_next, -self.u_max, self.u_max), Status.NO_GAIN
-            res = replace(r0, u=u, status=int(status), gamma=0.0, aug_level=level,
-                          detail=detail)
-        res = self._flag(res, msg)
-        self._v = np.asarray(res.u, dtype=float) - ff_next
-        return res
+            f[0], f[1], f[2], f[8], f[9] = u, int(status), 0.0, detail, level
+        self._flag(f, msg)
+        self._v = np.asarray(f[0], dtype=float) - ff_next
 
-    def _probe(self, r0: StepResult) -> StepResult:
+    def _probe(self, f: list) -> None:
         """Latency unknown: the latency-0 command (from the second unknown sample on moved at
         most PROBE_MAX from the last), with a dither when it would not tell the latencies apart.
 
@@ -188,7 +187,7 @@ class LatencyAwareController:
         fallback samples from w0 = 1 m/s under Gauss-Seidel and 4 under Jacobi).
         """
         prev = self._u_sent
-        u = np.asarray(r0.u, dtype=float)
+        u = np.asarray(f[0], dtype=float)
         if self._k > 0:
             u = np.clip(u, prev - PROBE_MAX, prev + PROBE_MAX)
         if float(np.max(np.abs(u - prev))) < PROBE_MIN:
@@ -199,10 +198,10 @@ class LatencyAwareController:
             self.notices.append((True, f"command latency still unknown after {self._k} "
                                  "samples: the measurements do not respond to the commands "
                                  "as either latency predicts (is the command connected?)"))
-        return replace(r0, u=u, status=int(Status.LATENCY_UNKNOWN),
-                       detail=f"latency unknown (probe); latency-0 law: {r0.detail}")
+        f[0], f[1] = u, int(Status.LATENCY_UNKNOWN)
+        f[8] = f"latency unknown (probe); latency-0 law: {f[8]}"
 
-    def _flag(self, res: StepResult, msg: str | None) -> StepResult:
+    def _flag(self, f: list, msg: str | None) -> None:
         """Mark samples whose applied law does not match the measured latency."""
         v, fixed = self.votes, self.settings.latency_fixed
         applied = fixed if fixed is not None else v.estimate
@@ -218,10 +217,8 @@ class LatencyAwareController:
                         f"{self.settings.mode!r}): status {int(Status.LATENCY_MISMATCH)} "
                         "LATENCY_MISMATCH until they agree")
             self.notices.append((mismatch, msg))
-        if mismatch and res.status != Status.BAD_INPUT:
-            return replace(res, status=int(Status.LATENCY_MISMATCH),
-                           detail=f"latency mismatch; {res.detail}")
-        return res
+        if mismatch and f[1] != Status.BAD_INPUT:
+            f[1], f[8] = int(Status.LATENCY_MISMATCH), f"latency mismatch; {f[8]}"
 
     def get_state(self) -> bytes:
         """Run-time state (both laws, detector, votes) as bytes; bit-exact replay."""

@@ -11,7 +11,7 @@ from enum import IntEnum
 
 import numpy as np
 
-__all__ = ["Status", "StepResult"]
+__all__ = ["Status", "StepResult", "STATUS_NAMES"]
 
 
 class Status(IntEnum):
@@ -59,6 +59,10 @@ class Status(IntEnum):
     NOT_STARTED = 5
     LATENCY_MISMATCH = 6
     LATENCY_UNKNOWN = 7
+
+
+STATUS_NAMES = {int(s): s.name for s in Status}
+"""Status name per code (counters are kept by name)."""
 
 
 @dataclass(frozen=True)
