@@ -411,6 +411,7 @@ def _doc(polytope: str = "box") -> dict:
     ("BADSHAPE", r"shape 0: 'Q' must be finite with shape \(4, 4\)"),
     ("NOSHAPES", "no shapes"),
     ("NAN", r"shape 1: .Y. must be finite with shape \(2, 4\), got non-finite entries"),
+    ("EDITED", "stored fingerprint .* does not match its design inputs"),
 ])
 def test_bad_table_gives_a_clear_error(monkeypatch, tmp_path, content, match):
     path = tmp_path / "realtime_box.json"
@@ -423,9 +424,11 @@ def test_bad_table_gives_a_clear_error(monkeypatch, tmp_path, content, match):
         doc["shapes"] = []
     elif content == "NAN":
         doc["shapes"][1]["Y"][0][0] = float("nan")
+    elif content == "EDITED":                        # design inputs changed, fingerprint kept
+        doc["design"]["q1"] = [2.0, 1.0, 1.0, 1.0]
     if content is not None:
-        path.write_text(content if content not in ("VERSION", "BADSHAPE", "NOSHAPES", "NAN")
-                        else json.dumps(doc))
+        path.write_text(content if content not in ("VERSION", "BADSHAPE", "NOSHAPES", "NAN",
+                                                   "EDITED") else json.dumps(doc))
     with pytest.raises(RealtimeTableError, match=match) as info:
         load_table(path)
     assert str(path) in str(info.value) and REGENERATE in str(info.value)
