@@ -25,18 +25,22 @@ import logging
 import shutil
 import tempfile
 from collections.abc import Iterator, Sequence
-from ctypes import byref
+from ctypes import POINTER, byref, c_double, c_int
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from fmpy import calloc, extract, free
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True,
+                       fmi2ValueReference)
 
 from .errors import FmuCallError, FmuLoadError
 from .plan import FmuInfo, Value, VarType
 from .slave import Slave, SlaveState, StepStatus
+
+if TYPE_CHECKING:
+    import numpy as np
 
 #: FMI status -> Python logging level of the FMU's log messages.
 STATUS_LEVELS = (logging.INFO, logging.WARNING, logging.WARNING, logging.ERROR, logging.CRITICAL,
@@ -122,6 +126,8 @@ class FmpySlave(Slave):
         self._set: dict[str, Callable[[Sequence[int], Sequence[Any]], None]] = {
             "Real": self._fmu.setReal, "Integer": self._fmu.setInteger,
             "Boolean": self._fmu.setBoolean, "String": self._set_string}
+        self._do_step = self._fmu.dll.fmi2DoStep   # called raw in the loop (argtypes by fmpy)
+        self._component = self._fmu.component
 
     def _set_string(self, vrs: Sequence[int], values: Sequence[Any]) -> None:
         self._fmu.setString(list(vrs), [str(v) for v in values])
@@ -163,14 +169,51 @@ class FmpySlave(Slave):
     def set(self, var_type: VarType, vrs: Sequence[int], values: Sequence[Value]) -> None:
         self._call(f"fmi2Set{var_type}", lambda: self._set[var_type](list(vrs), list(values)))
 
+    def _failed(self, function: str, status: int, time: float | None = None) -> FmuCallError:
+        """The error of a raw call that answered ``status`` > fmi2Warning (as fmpy's)."""
+        if status >= 4:
+            self.fatal = True
+        return FmuCallError(self.name, function, status, time, self.last_message())
+
+    def _raw(self, function: str, var_type: VarType, vrs: Sequence[int], buf: np.ndarray
+             ) -> Callable[[], None]:
+        """fmi2Get/Set<type> of ``vrs`` straight from/into ``buf``, arrays built once."""
+        name = f"fmi2{function}{var_type}"
+        c_fun = getattr(self._fmu.dll, name)     # fmpy set its argtypes when loading
+        component, n = self._fmu.component, len(vrs)
+        vr_array = (fmi2ValueReference * n)(*vrs)
+        ptr = buf.ctypes.data_as(POINTER(c_double if var_type == "Real" else c_int))
+
+        def call() -> None:
+            if self.fatal:
+                raise FmuCallError(self.name, name, 4, None, "not called: the FMU is in state "
+                                                             "fatal")
+            status = c_fun(component, vr_array, n, ptr)
+            if status > 1:
+                raise self._failed(name, status)
+        return call
+
+    def reader(self, var_type: VarType, vrs: Sequence[int], out: np.ndarray
+               ) -> Callable[[], None]:
+        if var_type == "String":
+            return super().reader(var_type, vrs, out)
+        return self._raw("Get", var_type, vrs, out)
+
+    def writer(self, var_type: VarType, vrs: Sequence[int], values: np.ndarray
+               ) -> Callable[[], None]:
+        if var_type == "String":
+            return super().writer(var_type, vrs, values)
+        return self._raw("Set", var_type, vrs, values)
+
     def do_step(self, time: float, step: float) -> StepStatus:
-        try:
-            self._call("fmi2DoStep", lambda: self._fmu.doStep(
-                currentCommunicationPoint=time, communicationStepSize=step), time)
-        except FmuCallError as exc:
-            if exc.status == 2:
+        if self.fatal:
+            raise FmuCallError(self.name, "fmi2DoStep", 4, time, "not called: the FMU is in "
+                                                                 "state fatal")
+        status = self._do_step(self._component, time, step, fmi2True)
+        if status > 1:
+            if status == 2:
                 return StepStatus.DISCARD
-            raise
+            raise self._failed("fmi2DoStep", status, time)
         return StepStatus.OK
 
     def terminate(self) -> None:

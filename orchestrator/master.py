@@ -36,7 +36,8 @@ import numpy as np
 
 from . import signals
 from .errors import FmuCallError, status_name
-from .plan import Assignment, MasterConfig, Value, VarRef, VarType
+from .exchange import Exchange, Sampler
+from .plan import Assignment, MasterConfig, Value, VarRef
 from .slave import Slave, SlaveState, StepStatus
 
 log = logging.getLogger("orchestrator.master")
@@ -122,40 +123,6 @@ class Observer:
         """Called once at the end, also after a failure."""
 
 
-class Sampler:
-    """Reads a fixed list of variables with one get call per (instance, type).
-
-    Parameters
-    ----------
-    slaves : mapping of str to Slave
-    refs : sequence of VarRef
-        Variables to read, in column order.
-    """
-
-    def __init__(self, slaves: Mapping[str, Slave], refs: Sequence[VarRef]) -> None:
-        groups: dict[tuple[str, VarType], tuple[list[int], list[int]]] = {}
-        for col, ref in enumerate(refs):
-            vrs, cols = groups.setdefault((ref.instance, ref.type), ([], []))
-            vrs.append(ref.vr)
-            cols.append(col)
-        self._groups = [(slaves[inst], vtype, vrs, np.asarray(cols))
-                        for (inst, vtype), (vrs, cols) in groups.items()]
-
-    def read(self, out: np.ndarray) -> None:
-        """Fill ``out`` (shape (n_refs,), float) with the current values."""
-        for slave, vtype, vrs, cols in self._groups:
-            out[cols] = slave.get(vtype, vrs)
-
-
-@dataclass
-class _Inbound:
-    """The inputs of one type of one target instance and where their values come from."""
-
-    var_type: VarType
-    target_vrs: list[int]
-    reads: list[tuple[str, list[int], list[int]]]  # (source instance, source vrs, positions)
-
-
 class Master:
     """Fixed-step co-simulation master.
 
@@ -177,43 +144,37 @@ class Master:
         self.slaves = dict(slaves)
         self.config = config
         self.observers = list(observers)
-        self._inbound = self._plan_transfers()
         self._k = 0                      # index of the current communication point
         self._now = config.start_time    # its time t_k (for error reports)
-
-    def _plan_transfers(self) -> dict[str, list[_Inbound]]:
-        plan: dict[str, dict[VarType, _Inbound]] = {n: {} for n in self.config.order}
-        for link in self.config.links:
-            src, dst = link.source, link.target
-            inbound = plan[dst.instance].setdefault(dst.type, _Inbound(dst.type, [], []))
-            pos = len(inbound.target_vrs)
-            inbound.target_vrs.append(dst.vr)
-            entry = next((r for r in inbound.reads if r[0] == src.instance), None)
-            if entry is None:
-                entry = (src.instance, [], [])
-                inbound.reads.append(entry)
-            entry[1].append(src.vr)
-            entry[2].append(pos)
-        return {n: list(by_type.values()) for n, by_type in plan.items()}
+        self._samplers: list[Sampler] = []
+        self.exchange: Exchange | None = None
 
     def sampler(self, refs: Sequence[VarRef]) -> Sampler:
-        """A :class:`Sampler` over these slaves (for observers)."""
-        return Sampler(self.slaves, refs)
+        """A :class:`Sampler` of these variables, for an observer's ``on_start``: the master
+        reads them with the rest of the point (one get per instance and type), before it calls
+        the observers' ``on_sample``."""
+        if self.exchange is not None:
+            raise RuntimeError("Master.sampler is for on_start, before the first point")
+        sampler = Sampler(refs)
+        self._samplers.append(sampler)
+        return sampler
 
-    def _read_inputs(self, target: str) -> list[list[Value]]:
-        values = []
-        for inbound in self._inbound[target]:
-            buf: list[Value] = [0.0] * len(inbound.target_vrs)
-            for source, vrs, positions in inbound.reads:
-                for pos, value in zip(positions, self.slaves[source].get(inbound.var_type, vrs)):
-                    buf[pos] = value
-            values.append(buf)
-        return values
-
-    def _write_inputs(self, target: str, values: list[list[Value]]) -> None:
-        slave = self.slaves[target]
-        for inbound, buf in zip(self._inbound[target], values):
-            slave.set(inbound.var_type, inbound.target_vrs, buf)
+    def _propagate(self) -> None:
+        """Every connection once, all read before any is written (after initialisation)."""
+        values: list[tuple[Slave, str, list[int], list[Value]]] = []
+        for link in self.config.links:
+            src, dst = link.source, link.target
+            values.append((self.slaves[dst.instance], dst.type, [dst.vr],
+                           self.slaves[src.instance].get(src.type, [src.vr])))
+        for name in self.config.order:   # per target and type, in the order of the links
+            grouped: dict[str, tuple[list[int], list[Value]]] = {}
+            for slave, vtype, vrs, got in values:
+                if slave is self.slaves[name]:
+                    entry = grouped.setdefault(vtype, ([], []))
+                    entry[0].extend(vrs)
+                    entry[1].extend(got)
+            for vtype, (vrs, got) in grouped.items():
+                self.slaves[name].set(vtype, vrs, got)  # type: ignore[arg-type]
 
     def _assign(self, assignments: Sequence[Assignment]) -> None:
         for a in assignments:
@@ -233,69 +194,78 @@ class Master:
         self._each("enter_initialization_mode", SlaveState.INITIALISING)
         self._assign(cfg.init)
         self._each("exit_initialization_mode", SlaveState.RUNNING)
-        snapshot = {n: self._read_inputs(n) for n in cfg.order}
-        for name, values in snapshot.items():
-            self._write_inputs(name, values)
+        self._propagate()
         log.debug("initialised %s at t0 = %g s", ", ".join(cfg.order), cfg.start_time)
 
-    def _step(self, name: str, k: int) -> StepStatus:
-        m = self.config.multiple(name)
-        status = self.slaves[name].do_step(self.config.time_at(k), m * self.config.step_size)
-        if status is StepStatus.DISCARD:
-            self.slaves[name].state = SlaveState.DISCARDED
-        return status
+    def _prepare_loop(self) -> Exchange:
+        """The bank, reads and transfer schedules, built once after the observers' on_start."""
+        cfg = self.config
+        watched = [r for smp in self._samplers for r in smp.refs] + \
+                  [c.ref for c in cfg.stop_when]
+        ex = self.exchange = Exchange(self.slaves, cfg, watched)
+        for smp in self._samplers:
+            smp.bind(ex.bank, ex.columns(smp.refs))
+        self._stop_cols = ex.columns([c.ref for c in cfg.stop_when]).tolist()
+        return ex
 
-    def _sample(self, k: int) -> None:
-        for obs in self.observers:
-            obs.on_sample(k, self._now)
-
-    def _check_stop(self, values: np.ndarray) -> StopInfo | None:
-        if not self.config.stop_when:
-            return None
-        self._stop_sampler.read(values)
-        for cond, value in zip(self.config.stop_when, values):
-            if cond.violated(float(value)):
+    def _check_stop(self, bank: np.ndarray) -> StopInfo | None:
+        for cond, col in zip(self.config.stop_when, self._stop_cols):
+            value = float(bank[col])
+            if cond.violated(value):
                 return StopInfo(self._now, cond.ref.instance, "condition", "", "step",
-                                cond.describe(float(value)))
+                                cond.describe(value))
         return None
+
+    def _discard(self, name: str, t: float, h: float) -> StopInfo:
+        self.slaves[name].state = SlaveState.DISCARDED
+        said = self.slaves[name].last_message()
+        return StopInfo(t, name, "discard", "fmi2DoStep", "step",
+                        f"{name} discarded the step [{t:.6g}, {t + h:.6g}) s"
+                        + (f" ({said})" if said else ""))
 
     def _loop(self, max_steps: int | None = None) -> tuple[int, StopInfo | None]:
         cfg = self.config
+        ex = self._prepare_loop()
         events = list(cfg.events)
-        self._stop_sampler = self.sampler([c.ref for c in cfg.stop_when])
-        watched = np.zeros(len(cfg.stop_when))
+        next_event = events[0].step if events else -1
+        t0, h, order = cfg.start_time, cfg.step_size, cfg.order
+        multiples = [cfg.multiple(n) for n in order]
+        single = ex.schedule(order) if all(m == 1 for m in multiples) else None
+        observers, read_point, bank = self.observers, ex.read_point, ex.bank
+        stopping = bool(cfg.stop_when)
         limit = cfg.n_steps if max_steps is None else min(max_steps, cfg.n_steps)
         for k in range(limit):
-            self._k, self._now = k, cfg.time_at(k)
-            t = self._now
-            while events and events[0].step <= k:
-                self._assign(events.pop(0).assignments)
-            self._sample(k)
-            stop = self._check_stop(watched)
-            if stop is not None:
-                return k, stop
-            signum = signals.consume()       # a signal is delivered here, between steps
-            if signum is not None:           # t_k is sampled, its steps not done
-                return k, interrupted(t, "step", signum)
-            stepping = [n for n in cfg.order if k % cfg.multiple(n) == 0]
-            if cfg.scheme == "jacobi":
-                snapshot = {n: self._read_inputs(n) for n in stepping}
-                for name in stepping:
-                    self._write_inputs(name, snapshot[name])
-            for name in stepping:
-                if cfg.scheme != "jacobi":
-                    self._write_inputs(name, self._read_inputs(name))
-                if self._step(name, k) is StepStatus.DISCARD:
-                    h = cfg.multiple(name) * cfg.step_size
-                    said = self.slaves[name].last_message()
-                    return k, StopInfo(t, name, "discard", "fmi2DoStep", "step",
-                                       f"{name} discarded the step [{t:.6g}, {t + h:.6g}) s"
-                                       + (f" ({said})" if said else ""))
+            t = t0 + k * h                   # t_k = t0 + k h, never accumulated
+            self._k, self._now = k, t
+            if k == next_event:
+                while events and events[0].step <= k:
+                    self._assign(events.pop(0).assignments)
+                next_event = events[0].step if events else -1
+            read_point()
+            for obs in observers:
+                obs.on_sample(k, t)
+            if stopping:
+                stop = self._check_stop(bank)
+                if stop is not None:
+                    return k, stop
+            if signals.pending() is not None:   # a signal is delivered here, between steps
+                return k, interrupted(t, "step", signals.consume())  # t_k sampled, not stepped
+            schedule = single or ex.schedule(tuple(n for n, m in zip(order, multiples)
+                                                   if k % m == 0))
+            for action in schedule.pre:
+                action()
+            for entry in schedule.steps:
+                for action in entry.prepare:
+                    action()
+                if entry.slave.do_step(t, entry.step_size) is StepStatus.DISCARD:
+                    return k, self._discard(entry.name, t, entry.step_size)
         if limit < cfg.n_steps:
             self._k, self._now = limit, cfg.time_at(limit)
             return limit, None
         self._k, self._now = cfg.n_steps, cfg.time_at(cfg.n_steps)
-        self._sample(cfg.n_steps)
+        read_point()
+        for obs in observers:
+            obs.on_sample(cfg.n_steps, self._now)
         return cfg.n_steps, None
 
     def run(self, max_steps: int | None = None) -> RunOutcome:

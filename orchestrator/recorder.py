@@ -90,17 +90,15 @@ class Recorder(Observer):
         self._sampler = master.sampler(self.refs)
 
     def on_sample(self, k: int, time: float) -> None:
+        """Write the point into the next preallocated row (no FMI call: the master read it)."""
         if k % self.decimation == 0 or k == self.n_steps:
-            self._sample(k, time)
-
-    def _sample(self, k: int, time: float) -> None:
-        if self._sampler is None:
-            raise RuntimeError("Recorder used before on_start")
-        row = self._values[self._count]
-        self._sampler.read(row)          # may raise: the row is only committed afterwards
-        self._time[self._count] = time
-        self._count += 1
-        self._last_k = k
+            if self._sampler is None:
+                raise RuntimeError("Recorder used before on_start")
+            i = self._count
+            self._sampler.read(self._values[i])
+            self._time[i] = time
+            self._count = i + 1
+            self._last_k = k
 
     def table(self) -> Table:
         """The rows recorded so far (a copy)."""

@@ -15,9 +15,13 @@ from __future__ import annotations
 
 import enum
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 from .plan import Value, VarType
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 class StepStatus(enum.Enum):
@@ -72,6 +76,30 @@ class Slave(ABC):
     @abstractmethod
     def set(self, var_type: VarType, vrs: Sequence[int], values: Sequence[Value]) -> None:
         """fmi2Set<type>."""
+
+    def reader(self, var_type: VarType, vrs: Sequence[int], out: np.ndarray
+               ) -> Callable[[], None]:
+        """A call, built once, that reads ``vrs`` into the preallocated array ``out``.
+
+        The master's loop uses these (one get per instance and type). ``out`` is float64 for
+        Real, C int for Integer and Boolean. This default goes through :meth:`get`; an
+        implementation may call the FMU straight into ``out`` (:class:`FmpySlave` does).
+        """
+        vrs = list(vrs)
+
+        def read() -> None:
+            out[:] = self.get(var_type, vrs)
+        return read
+
+    def writer(self, var_type: VarType, vrs: Sequence[int], values: np.ndarray
+               ) -> Callable[[], None]:
+        """A call, built once, that sets ``vrs`` to the current content of ``values``."""
+        vrs = list(vrs)
+        convert = {"Real": float, "Integer": int, "Boolean": bool}[var_type]
+
+        def write() -> None:
+            self.set(var_type, vrs, [convert(v) for v in values.tolist()])
+        return write
 
     @abstractmethod
     def do_step(self, time: float, step: float) -> StepStatus:
