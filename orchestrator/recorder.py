@@ -108,21 +108,37 @@ class Recorder(Observer):
                      self._values[:n].copy(), integer)
 
 
-def _fmt(value: float, integer: bool) -> str:
-    if integer and np.isfinite(value):
-        return str(int(round(value)))
-    return repr(float(value)) if np.isfinite(value) else ("nan" if np.isnan(value) else
-                                                           ("inf" if value > 0 else "-inf"))
+#: Rows formatted per block by :func:`write_csv` (bounds the text held in memory).
+CSV_BLOCK_ROWS = 20_000
+
+
+def _column_text(values: np.ndarray, integer: bool) -> list[str]:
+    """Cells of one column: ``repr`` of the float (shortest exact round trip; ``nan``,
+    ``inf``, ``-inf``), integer columns as integers where finite."""
+    floats = values.tolist()
+    if not integer:
+        return list(map(repr, floats))
+    finite = np.isfinite(values)
+    if finite.all():
+        return list(map(str, np.rint(values).astype(np.int64).tolist()))
+    return [str(int(round(v))) if ok else repr(v) for v, ok in zip(floats, finite.tolist())]
 
 
 def write_csv(table: Table, path: str | Path) -> None:
-    """Write a :class:`Table` as a cross-check style CSV (see the module docstring)."""
+    """Write a :class:`Table` as a cross-check style CSV (see the module docstring).
+
+    Formatted column by column in blocks of :data:`CSV_BLOCK_ROWS` rows (``map(repr, ...)``
+    over each column instead of one Python call per cell).
+    """
     integer = table.integer or (False,) * len(table.names)
     with open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write(",".join(f'"{n}"' for n in ("time", *table.names)) + "\n")
-        for t, row in zip(table.time, table.values):
-            cells = [repr(float(t))] + [_fmt(v, i) for v, i in zip(row, integer)]
-            fh.write(",".join(cells) + "\n")
+        for start in range(0, len(table.time), CSV_BLOCK_ROWS):
+            stop = start + CSV_BLOCK_ROWS
+            columns = [list(map(repr, table.time[start:stop].tolist()))]
+            columns += [_column_text(table.values[start:stop, j], integer[j])
+                        for j in range(len(table.names))]
+            fh.write("\n".join(map(",".join, zip(*columns))) + "\n")
 
 
 def read_csv(path: str | Path) -> Table:
