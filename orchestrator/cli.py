@@ -24,29 +24,14 @@ from pathlib import Path
 from typing import Any
 
 from . import signals
+from .console import (EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK,  # noqa: F401
+                      EXIT_SIMULATION, EXIT_TERMINATED, _console, _fmt)
 from .errors import FmuLoadError, OrchestratorError, ProblemsError
 from .outcome import FmuErrorCollector, write_outcome
-from .resolve import FMU_DIR_ENV
-from .probe import missing_binaries, probe
 from .reports import load_report
+from .resolve import FMU_DIR_ENV
 from .runner import (SUMMARY_JSON, RunOptions, RunReport, guard_output, output_folder, prepare,
                      run)
-
-EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_SIMULATION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-EXIT_TERMINATED = 143
-
-
-class _ShortNames(logging.Formatter):
-    """``WARNING plant: message`` for FMU messages, ``WARNING orchestrator: ...`` otherwise."""
-
-    def format(self, record: logging.LogRecord) -> str:
-        name = record.name
-        short = name.rsplit(".", 1)[-1] if name.startswith("orchestrator.fmu.") else "orchestrator"
-        text = record.getMessage()
-        if short != "orchestrator" and "\n" in text.strip():
-            # an FMU's multi-line message (e.g. a traceback) belongs in its log file
-            text = text.strip().splitlines()[0] + f" (more in {short}.log)"
-        return f"{record.levelname.lower()}: {short}: {text}"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -85,22 +70,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _console(level: str, logger_name: str = "orchestrator",
-             formatter: logging.Formatter | None = None) -> logging.Handler:
-    """A stderr handler at ``level`` on ``logger_name`` (remove it when done)."""
-    handler = logging.StreamHandler(sys.stderr)
-    handler.setLevel(getattr(logging, level.upper()))
-    handler.setFormatter(_ShortNames() if formatter is None else formatter)
-    logger = logging.getLogger(logger_name)
-    logger.setLevel(logging.DEBUG)
-    logger.addHandler(handler)
-    return handler
-
-
-def _fmt(x: object, unit: str = "", digits: int = 3) -> str:
-    return "n/a" if x is None else f"{x:.{digits}g}{unit}"
-
-
 def _closing_line(report: RunReport) -> str:
     s = report.summary
     m = s["metrics"]
@@ -137,6 +106,7 @@ def _check(args: argparse.Namespace, log: logging.Logger,
 
     Returns the exit status, the outcome kind and the message of a refusal; the FMUs' error
     messages of the probe are added to ``fmu_errors`` (for the outcome file)."""
+    from .probe import missing_binaries, probe   # only --check probes: not loaded for a run
     plan = prepare(args.scenario, args.fmu_dir)
     guard_output(output_folder(plan, args.out), args.allow_any_out)   # as the run would
     for warning in plan.warnings:

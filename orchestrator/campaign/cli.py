@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .. import signals
-from ..cli import EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, _console, _fmt
+from ..console import EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, _console, _fmt
 from ..errors import OrchestratorError
 from ..resolve import FMU_DIR_ENV
 from .plan import prepare_campaign

@@ -26,8 +26,8 @@ from typing import Annotated, Any, ClassVar
 import numpy as np
 from pydantic import Field
 
-from ..metrics import core_metrics, last_nonzero_time, peak_abs_deg
-from . import Report, ReportOptions, _fmt
+from ..response import core_metrics, last_nonzero_time, peak_abs_deg
+from .base import Report, ReportOptions, _fmt
 
 #: Keys of the run-level metrics section of this report, in order (the summary.json format
 #: of every scenario written before reports existed).
