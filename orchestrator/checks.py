@@ -35,9 +35,10 @@ if TYPE_CHECKING:
 DEFAULT_STEP = 0.008
 #: Most base steps of one run (a bound on its time; 10 h at 1 ms is 3.6e7 steps).
 MAX_STEPS = 100_000_000
-#: Most values the recorders may hold (8 bytes each: 800 MB); 10 h at 8 ms with the default
-#: recording of the shipped scenarios and ``decimation: 10`` fits.
-MAX_RECORDED_VALUES = 100_000_000
+#: Most values the recorders may record (8 bytes each: 8 GB). They stream their rows to a spool
+#: file in the output folder (memory stays flat), so this bounds disk, not memory: 10 h at 8 ms
+#: with the full recording of the shipped scenarios (about 1.9e8 values) fits.
+MAX_RECORDED_VALUES = 1_000_000_000
 _TYPES = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
           "String": "String"}
 _SECTIONS = ("system.instances", "system.connections", "system.coupling", "run.start_time",
@@ -362,7 +363,7 @@ def recorded_values(n_steps: int, decimation: int, record: int, metrics: int) ->
 
 def _check_memory(c: _Checker, n_steps: int, decimation: int, record: list[VarRef],
                   metrics: dict[str, VarRef], links: list[Link]) -> None:
-    """The recorders' arrays are preallocated: refuse a run whose rows would not fit
+    """The recorders spool their rows to disk: refuse a run whose rows would exceed
     :data:`MAX_RECORDED_VALUES` (the limit says how to fit: decimation, fewer signals)."""
     refs = set(metrics.values())
     refs |= {lk.target for lk in links if lk.source in refs}   # the applied inputs
@@ -371,7 +372,8 @@ def _check_memory(c: _Checker, n_steps: int, decimation: int, record: list[VarRe
         c.fail("run.stop_time", f"the run would record {need:.3g} values ({n_steps} steps, "
                                 f"{len(record)} signals every {decimation} point(s), {len(refs)} "
                                 f"metric signals every point), more than the limit of "
-                                f"{MAX_RECORDED_VALUES:.3g} ({MAX_RECORDED_VALUES * 8 >> 20} MiB); "
+                                f"{MAX_RECORDED_VALUES:.3g} ({MAX_RECORDED_VALUES * 8 >> 20} MiB of "
+                                "spool in the output folder); "
                                 "shorten the run, record fewer signals or raise "
                                 "run.record.decimation")
 

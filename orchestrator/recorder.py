@@ -1,10 +1,17 @@
 """Recording as an observer of the loop, and the result CSV (FMI cross-check style).
 
-The recorder preallocates one float64 array (rows = sampled points, columns = signals), samples
-every ``decimation``-th communication point plus the last one, and keeps what it has when the
-run stops early (nothing is sampled after a failure: the instances that had already stepped
-would show values of a later time). Integer and Boolean columns are stored as floats and
-written as integers.
+The recorder samples every ``decimation``-th communication point plus the last one, and keeps
+what it has when the run stops early (nothing is sampled after a failure: the instances that had
+already stepped would show values of a later time). Integer and Boolean columns are stored as
+floats and written as integers.
+
+Memory does not grow with the run: rows go into one preallocated float64 chunk of
+:data:`CHUNK_ROWS` rows (time, then the signals; written per point by index from the master's
+point, no Python object per row), and a full chunk is appended as raw float64 to a *spool*, an
+unnamed temporary file (``tempfile.TemporaryFile``, in the output folder for a run: nothing is
+left behind by any kind of exit). :meth:`Recorder.table` maps the spool read-only
+(``numpy.memmap``), so a 10 h run at 8 ms (4.5 million rows) is written and summarised with the
+resident memory of a short one. A run of at most one chunk never touches the disk.
 
 CSV format: first column ``time``, then ``instance.variable`` columns, names double-quoted,
 numbers unquoted with 17 significant digits (exact round trip), ``,`` separated, ``\\n`` lines.
@@ -13,9 +20,10 @@ numbers unquoted with 17 significant digits (exact round trip), ``,`` separated,
 from __future__ import annotations
 
 import csv
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,6 +32,9 @@ from .plan import VarRef
 
 if TYPE_CHECKING:
     from .master import Master, Sampler  # noqa: F401
+
+#: Rows per chunk of a recorder (a full chunk is appended to the spool file).
+CHUNK_ROWS = 4096
 
 
 @dataclass(frozen=True)
@@ -67,22 +78,30 @@ class Recorder(Observer):
     refs : sequence of VarRef
         Signals, in column order.
     n_steps : int
-        Planned number of base steps (for preallocation).
+        Planned number of base steps (which points are the last, and the chunk of a short run).
     decimation : int
         Keep the points k with k % decimation == 0, plus the final point.
+    spool_dir : path or None
+        Folder of the spool file (None: the system's temporary folder).
+    chunk_rows : int
+        Rows held in memory before they are appended to the spool.
     """
 
     def __init__(self, refs: tuple[VarRef, ...] | list[VarRef], n_steps: int,
-                 decimation: int = 1) -> None:
+                 decimation: int = 1, spool_dir: str | Path | None = None,
+                 chunk_rows: int = CHUNK_ROWS) -> None:
         if decimation < 1:
             raise ValueError("decimation must be >= 1")
         self.refs = tuple(refs)
         self.n_steps = n_steps
         self.decimation = decimation
-        rows = n_steps // decimation + 2
-        self._time = np.empty(rows)
-        self._values = np.empty((rows, len(self.refs)))
-        self._count = 0
+        self.spool_dir = spool_dir
+        rows = min(max(chunk_rows, 1), n_steps // decimation + 2)
+        self._chunk = np.empty((rows, 1 + len(self.refs)))    # column 0: time
+        self._rows = [self._chunk[i, 1:] for i in range(rows)]  # views, built once
+        self._fill = 0            # rows in the chunk
+        self._spooled = 0         # rows in the spool file
+        self._spool: Any = None
         self._last_k = -1
         self._sampler: Sampler | None = None
 
@@ -90,22 +109,47 @@ class Recorder(Observer):
         self._sampler = master.sampler(self.refs)
 
     def on_sample(self, k: int, time: float) -> None:
-        """Write the point into the next preallocated row (no FMI call: the master read it)."""
+        """Write the point into the next row of the chunk (no FMI call: the master read it)."""
         if k % self.decimation == 0 or k == self.n_steps:
             if self._sampler is None:
                 raise RuntimeError("Recorder used before on_start")
-            i = self._count
-            self._sampler.read(self._values[i])
-            self._time[i] = time
-            self._count = i + 1
+            i = self._fill
+            self._sampler.read(self._rows[i])
+            self._chunk[i, 0] = time
+            self._fill = i + 1
             self._last_k = k
+            if i + 1 == len(self._rows) and k < self.n_steps:
+                self._flush()
+
+    def _flush(self) -> None:
+        """Append the chunk's rows to the spool file (created at the first full chunk)."""
+        if self._fill == 0:
+            return
+        if self._spool is None:
+            self._spool = tempfile.TemporaryFile(prefix=".orchestrator-rows-",
+                                                 dir=self.spool_dir)
+        self._spool.write(memoryview(self._chunk[:self._fill]).cast("B"))
+        self._spooled += self._fill
+        self._fill = 0
+
+    @property
+    def rows(self) -> int:
+        """Rows recorded so far."""
+        return self._spooled + self._fill
 
     def table(self) -> Table:
-        """The rows recorded so far (a copy)."""
-        n = self._count
+        """The rows recorded so far: a copy for a run that fits one chunk, else read-only
+        arrays over the spool file (recording may go on afterwards)."""
         integer = tuple(r.type in ("Integer", "Boolean") for r in self.refs)
-        return Table(tuple(r.key for r in self.refs), self._time[:n].copy(),
-                     self._values[:n].copy(), integer)
+        names = tuple(r.key for r in self.refs)
+        if self._spool is None:
+            data = self._chunk[:self._fill].copy()
+        else:
+            self._flush()
+            self._spool.flush()
+            data = np.memmap(self._spool, dtype=np.float64, mode="r",
+                             shape=(self._spooled, 1 + len(self.refs)))
+        return Table(names, data[:, 0], data[:, 1:], integer)
 
 
 #: Rows formatted per block by :func:`write_csv` (bounds the text held in memory).

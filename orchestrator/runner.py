@@ -334,10 +334,10 @@ def run(options: RunOptions) -> RunReport:
         raise OutputError(f"cannot create the output folder {out}: {exc.strerror or exc}"
                           ) from None
     cfg = plan.master
-    csv_rec = Recorder(plan.record, cfg.n_steps, plan.decimation)
+    csv_rec = Recorder(plan.record, cfg.n_steps, plan.decimation, spool_dir=out)
     metric_rec = Recorder(tuple(dict.fromkeys([*plan.metric_signals.values(),
                                                *applied_targets(plan).values()])),
-                          cfg.n_steps, 1)
+                          cfg.n_steps, 1, spool_dir=out)
     pacer = RealtimePacer() if options.realtime else None
     observers: list[Observer] = [csv_rec, metric_rec]
     if options.progress:

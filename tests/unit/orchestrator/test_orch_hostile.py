@@ -88,13 +88,17 @@ def test_step_limit_boundary_both_ways():
     assert any("more than the limit of 100000000" in p for p in over)
 
 
-def test_recorded_values_are_bounded_and_decimation_fits_a_ten_hour_run():
-    ten_hours = {"stop_time": 36000.0, "step_size": 0.008}
-    problems = refused(data(ten_hours))
+def test_recorded_values_are_bounded_and_a_ten_hour_run_fits_at_full_rate():
+    """The recorders stream to disk (issue 16): 10 h at 8 ms records every point; the bound on
+    recorded values (disk) refuses a run some 50 times longer unless decimated."""
+    ten_hours = plan(data({"stop_time": 36000.0, "step_size": 0.008}))
+    assert ten_hours.master.n_steps == 4_500_000 and ten_hours.decimation == 1
+    long_run = {"stop_time": 1_800_000.0, "step_size": 0.04}
+    problems = refused(data(long_run))
     assert any(p.startswith("run.stop_time: the run would record") and
                f"{MAX_RECORDED_VALUES:.3g}" in p for p in problems), problems
-    fits = plan(data({**ten_hours, "record": {"decimation": 10}}))
-    assert fits.master.n_steps == 4_500_000
+    fits = plan(data({**long_run, "record": {"decimation": 1000}}))
+    assert fits.master.n_steps == 45_000_000
 
 
 # ---- integers -------------------------------------------------------------------------------
