@@ -9,8 +9,8 @@ Semantics (pinned by ``tests/unit/orchestrator/test_orch_master.py``):
   holds its source's initial output;
 - step k (t_k = t0 + k h): (1) the timed events with step k are applied, (2) the point k is read
   (one get per instance and FMI type, :mod:`orchestrator.exchange`) and the observers sample it,
-  (3) inputs are transferred (one set per instance and type) and the instances step over [t_k, t_k + m h) (m = the
-  instance's multiple; an instance steps when k % m == 0). After the last step the point
+  (3) inputs are transferred (one set per instance and type) and the instances step over
+  [t_k, t_k + m h) (m = the instance's multiple; an instance steps when k % m == 0). After the last step the point
   k = n_steps is sampled. Gauss-Seidel: instance by instance in ``order``, each reading its
   inputs right before its own doStep, so with the order controller then plant the command
   computed from y(t_k) acts on the plant over [t_k, t_k + h). Jacobi: all inputs are read from
