@@ -14,33 +14,28 @@ collected and raised together):
 - events set unconnected inputs or parameters with variability tunable;
 - time: stop > start, (stop - start) / h and every instance step / h are integers (checked on
   step counts with a tolerance of 1e-6 step), events lie in [start, stop).
+
+The problem collector is :class:`orchestrator.checker.Checker`; the checks of the run (time
+grid, events, the limits ``MAX_STEPS`` and ``MAX_RECORDED_VALUES``, re-exported here) are in
+:mod:`orchestrator.checks_run`.
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from .checker import FMI_TYPES, Checker
+from .checks_run import (DEFAULT_STEP, MAX_RECORDED_VALUES, MAX_STEPS,  # noqa: F401
+                         _base_step, _check_events, _check_memory, _check_time, recorded_values)
 from .errors import Problem, ScenarioError
-from .plan import (STEP_TOL, Assignment, FmuInfo, Link, MasterConfig, RunPlan, StopWhen, TimedEvent,
-                   Value, VarRef, convert_value, steps_of)
+from .plan import Assignment, FmuInfo, Link, MasterConfig, RunPlan, StopWhen, VarRef
 from .reports import report_class
 from .schema import Scenario, report_problems, suggest
 
 if TYPE_CHECKING:
-    from fmpy.model_description import ModelDescription, ModelVariable
+    from fmpy.model_description import ModelDescription
 
-#: Base step used when neither the scenario nor any FMU's DefaultExperiment gives one [s].
-DEFAULT_STEP = 0.008
-#: Most base steps of one run (a bound on its time; 10 h at 1 ms is 3.6e7 steps).
-MAX_STEPS = 100_000_000
-#: Most values the recorders may record (8 bytes each: 8 GB). They stream their rows to a spool
-#: file in the output folder (memory stays flat), so this bounds disk, not memory: 10 h at 8 ms
-#: with the full recording of the shipped scenarios (about 1.9e8 values) fits.
-MAX_RECORDED_VALUES = 1_000_000_000
-_TYPES = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
-          "String": "String"}
 _SECTIONS = ("system.instances", "system.connections", "system.coupling", "run.start_time",
              "run.stop_time", "run.step_size", "run.events", "run.record", "metrics", "report")
 
@@ -51,72 +46,7 @@ def _rank(problem: Problem) -> int:
                 len(_SECTIONS))
 
 
-class _Checker:
-    """Accumulates problems while resolving a scenario into a plan."""
-
-    def __init__(self, scenario: Scenario, mds: dict[str, ModelDescription | None]) -> None:
-        self.scenario = scenario
-        self.mds = mds
-        self.vars = {name: ({v.name: v for v in md.modelVariables} if md else None)
-                     for name, md in mds.items()}
-        self.problems: list[Problem] = []
-        self.warnings: list[str] = []
-
-    def fail(self, path: str, message: str) -> None:
-        self.problems.append(Problem(path, message))
-
-    def lookup(self, path: str, text: str) -> tuple[ModelVariable, VarRef] | None:
-        """Resolve ``instance.variable``; report and return None when it does not exist."""
-        instance, dot, name = text.partition(".")
-        if not dot or not instance or not name:
-            self.fail(path, f"'{text}' is not of the form 'instance.variable'")
-            return None
-        if instance not in self.vars:
-            self.fail(path, f"unknown instance '{instance}' in '{text}'"
-                            f"{suggest(instance, self.vars)}")
-            return None
-        table = self.vars[instance]
-        if table is None:  # FMU not readable: reported already
-            return None
-        return self.variable(path, instance, name, table)
-
-    def variable(self, path: str, instance: str, name: str,
-                 table: dict[str, ModelVariable]) -> tuple[ModelVariable, VarRef] | None:
-        var = table.get(name)
-        if var is None:
-            self.fail(path, f"{instance} has no variable '{name}'{suggest(name, table)}")
-            return None
-        vtype = _TYPES.get(var.type)
-        if vtype is None:
-            self.fail(path, f"{instance}.{name} has type {var.type}, which is not supported")
-            return None
-        return var, VarRef(instance, name, int(var.valueReference), vtype)  # type: ignore[arg-type]
-
-    def value(self, path: str, ref: VarRef, value: Any,
-              var: ModelVariable | None = None) -> Value | None:
-        """The YAML value converted to the variable's type and within its declared min/max
-        (``var``); reported and None when it is not."""
-        try:
-            converted = convert_value(ref.type, value)
-        except ValueError as exc:
-            self.fail(path, f"{ref.key} {exc}")
-            return None
-        if var is None or ref.type not in ("Real", "Integer"):
-            return converted
-        for bound, outside in (("min", lambda b: converted < b), ("max", lambda b: converted > b)):
-            text = getattr(var, bound, None)
-            try:
-                limit = None if text is None else float(text)
-            except (TypeError, ValueError):
-                limit = None
-            if limit is not None and outside(limit):
-                self.fail(path, f"{ref.key} = {converted!r} is outside its declared range: "
-                                f"{bound} = {text} in the modelDescription")
-                return None
-        return converted
-
-
-def _check_instances(c: _Checker, connected: dict[str, int]) -> tuple[list[Assignment],
+def _check_instances(c: Checker, connected: dict[str, int]) -> tuple[list[Assignment],
                                                                        list[Assignment]]:
     """Instance names and their parameters/inputs; returns (pre_init, init) assignments."""
     pre_init: list[Assignment] = []
@@ -160,7 +90,7 @@ def _check_instances(c: _Checker, connected: dict[str, int]) -> tuple[list[Assig
     return pre_init, init
 
 
-def _check_connections(c: _Checker) -> tuple[list[Link], dict[str, int]]:
+def _check_connections(c: Checker) -> tuple[list[Link], dict[str, int]]:
     """Connections; returns the links and input key -> index of the connection driving it."""
     links: list[Link] = []
     driven: dict[str, int] = {}
@@ -194,7 +124,7 @@ def _check_connections(c: _Checker) -> tuple[list[Link], dict[str, int]]:
     return links, driven
 
 
-def _check_once_per_process(c: _Checker, paths: dict[str, Path]) -> None:
+def _check_once_per_process(c: Checker, paths: dict[str, Path]) -> None:
     """An FMU flagged canBeInstantiatedOnlyOncePerProcess may back one instance only."""
     seen: dict[Path, str] = {}
     for inst, md in c.mds.items():
@@ -207,7 +137,7 @@ def _check_once_per_process(c: _Checker, paths: dict[str, Path]) -> None:
         seen.setdefault(paths[inst], inst)
 
 
-def _check_order(c: _Checker) -> tuple[str, ...]:
+def _check_order(c: Checker) -> tuple[str, ...]:
     """The stepping order: every instance exactly once (default: declaration order)."""
     names = list(c.scenario.system.instances)
     order = c.scenario.system.coupling.order
@@ -226,159 +156,7 @@ def _check_order(c: _Checker) -> tuple[str, ...]:
     return tuple(order)
 
 
-def _base_step(c: _Checker) -> float:
-    """run.step_size, else the FMUs' common DefaultExperiment stepSize, else 0.008 s."""
-    run = c.scenario.run
-    if run.step_size is not None:
-        return run.step_size
-    declared = {}
-    for inst, md in c.mds.items():
-        de = md.defaultExperiment if md else None
-        if de is not None and de.stepSize is not None:
-            declared[inst] = float(de.stepSize)
-    bad = {k: v for k, v in declared.items() if not (math.isfinite(v) and v > 0)}
-    if bad:
-        c.fail("run.step_size", f"the default experiment of {', '.join(bad)} has no usable "
-                                "stepSize; set run.step_size")
-        return DEFAULT_STEP
-    values = sorted(set(declared.values()))
-    if not values:
-        return DEFAULT_STEP
-    if values[-1] - values[0] > STEP_TOL * values[0]:
-        listed = ", ".join(f"{k}: {v:g} s" for k, v in declared.items())
-        c.fail("run.step_size", f"the FMUs' default experiments disagree ({listed}); set "
-                                "run.step_size")
-    return values[0]
-
-
-def _check_time(c: _Checker, step: float) -> tuple[int, dict[str, int]]:
-    """Time span and per-instance steps as integer step counts; returns (n_steps, multiples).
-
-    Refused: a span that is not a whole number of steps, zero steps (``stop_time: 1e-9``,
-    ``step_size: 1e300``), more than :data:`MAX_STEPS` steps, spans and ratios that overflow.
-    """
-    run = c.scenario.run
-    n_steps = 0
-    duration = run.stop_time - run.start_time
-    if not math.isfinite(duration):
-        c.fail("run.stop_time", f"the run from {run.start_time:g} s to {run.stop_time:g} s is "
-                                "too long to compute (the span overflows)")
-    elif duration <= 0:
-        c.fail("run.stop_time", f"stop_time {run.stop_time:g} s must be after start_time "
-                                f"{run.start_time:g} s")
-    elif not duration / step <= MAX_STEPS + 0.5:
-        c.fail("run.stop_time", f"the run ({duration:g} s) has {duration / step:.4g} steps of "
-                                f"{step:g} s, more than the limit of {MAX_STEPS}; use a shorter "
-                                "run or a larger step_size")
-    elif duration / step < 1.0 - STEP_TOL:
-        c.fail("run.stop_time", f"the run ({duration:g} s) is shorter than one step of {step:g} "
-                                "s: nothing would be simulated; use a longer run or a smaller "
-                                "step_size")
-    else:
-        n = steps_of(duration, step)
-        if n is None:
-            lo = math.floor(duration / step) * step + run.start_time
-            c.fail("run.stop_time", f"the run ({duration:g} s) is not an integer multiple of the "
-                                    f"step {step:g} s ({duration / step:.4f} steps); use stop_time "
-                                    f"{lo:g} or {lo + step:g}")
-        else:
-            n_steps = n
-    multiples: dict[str, int] = {}
-    for inst, spec in c.scenario.system.instances.items():
-        if spec.step_size is None:
-            continue
-        path = f"system.instances.{inst}.step_size"
-        m = steps_of(spec.step_size, step)
-        if m is None or m < 1:
-            c.fail(path, f"{spec.step_size:g} s is not an integer multiple of the base step "
-                         f"{step:g} s")
-        elif n_steps and n_steps % m:
-            c.fail(path, f"the run ({n_steps} base steps) is not a whole number of this "
-                         f"instance's steps ({m} base steps each)")
-        else:
-            multiples[inst] = m
-    return n_steps, multiples
-
-
-def _event_step(time: float, start: float, step: float) -> int | None:
-    """k of the first point t_k >= ``time`` (within STEP_TOL), None when it overflows."""
-    ratio = (time - start) / step
-    if not math.isfinite(ratio) or abs(ratio) > 2.0 * MAX_STEPS:
-        return None
-    return math.ceil(ratio - STEP_TOL)
-
-
-def _check_events(c: _Checker, step: float, n_steps: int,
-                  connected: dict[str, int]) -> list[TimedEvent]:
-    """Timed events: time range, grid (warning when off it), settable targets."""
-    run = c.scenario.run
-    events: list[TimedEvent] = []
-    for i, ev in enumerate(run.events):
-        path = f"run.events[{i}]"
-        k = _event_step(ev.time, run.start_time, step)
-        if k is None:
-            c.fail(f"{path}.time", f"{ev.time:g} s is far outside the run [{run.start_time:g}, "
-                                   f"{run.stop_time:g}] s: never applied")
-            k = 0
-        elif ev.time < run.start_time - STEP_TOL * step:
-            c.fail(f"{path}.time", f"{ev.time:g} s is before start_time {run.start_time:g} s")
-        elif n_steps and k >= n_steps:
-            c.fail(f"{path}.time", f"{ev.time:g} s is at or after the last step's start "
-                                   f"({run.start_time + (n_steps - 1) * step:g} s): never applied")
-        elif abs(run.start_time + k * step - ev.time) > STEP_TOL * step:
-            c.warnings.append(f"{path}: time {ev.time:g} s is off the {step:g} s grid, applied "
-                              f"at t = {run.start_time + k * step:g} s")
-        assignments = []
-        for key, raw in ev.set.items():
-            vpath = f"{path}.set.{key}"
-            found = c.lookup(vpath, key)
-            if found is None:
-                continue
-            var, ref = found
-            if var.causality == "input" and key in connected:
-                c.fail(vpath, f"{key} is driven by system.connections[{connected[key]}]; an event "
-                              "cannot override it")
-                continue
-            if var.causality == "parameter" and var.variability != "tunable":
-                c.fail(vpath, f"{key} has variability {var.variability}: only tunable parameters "
-                              f"change during a run; set it in system.instances.{ref.instance}"
-                              ".parameters")
-                continue
-            if var.causality not in ("input", "parameter"):
-                c.fail(vpath, f"{key} has causality {var.causality}; events set inputs or tunable "
-                              "parameters")
-                continue
-            value = c.value(vpath, ref, raw, var)
-            if value is not None:
-                assignments.append(Assignment(ref, value))
-        events.append(TimedEvent(max(k, 0), ev.time, tuple(assignments)))
-    return sorted(events, key=lambda e: e.step)
-
-
-def recorded_values(n_steps: int, decimation: int, record: int, metrics: int) -> int:
-    """Values the two recorders hold for a run: ``result.csv``'s ``record`` columns every
-    ``decimation``-th point, the metrics recorder's ``metrics`` columns at every point."""
-    return (n_steps // decimation + 2) * record + (n_steps + 2) * metrics
-
-
-def _check_memory(c: _Checker, n_steps: int, decimation: int, record: list[VarRef],
-                  metrics: dict[str, VarRef], links: list[Link]) -> None:
-    """The recorders spool their rows to disk: refuse a run whose rows would exceed
-    :data:`MAX_RECORDED_VALUES` (the limit says how to fit: decimation, fewer signals)."""
-    refs = set(metrics.values())
-    refs |= {lk.target for lk in links if lk.source in refs}   # the applied inputs
-    need = recorded_values(n_steps, decimation, len(record), len(refs))
-    if need > MAX_RECORDED_VALUES:
-        c.fail("run.stop_time", f"the run would record {need:.3g} values ({n_steps} steps, "
-                                f"{len(record)} signals every {decimation} point(s), {len(refs)} "
-                                f"metric signals every point), more than the limit of "
-                                f"{MAX_RECORDED_VALUES:.3g} ({MAX_RECORDED_VALUES * 8 >> 20} MiB of "
-                                "spool in the output folder); "
-                                "shorten the run, record fewer signals or raise "
-                                "run.record.decimation")
-
-
-def _check_stop_conditions(c: _Checker) -> list[StopWhen]:
+def _check_stop_conditions(c: Checker) -> list[StopWhen]:
     """Stop conditions: the signal exists and is a number."""
     out: list[StopWhen] = []
     for i, cond in enumerate(c.scenario.run.stop_when):
@@ -395,7 +173,7 @@ def _check_stop_conditions(c: _Checker) -> list[StopWhen]:
     return out
 
 
-def _check_signals(c: _Checker, connected: dict[str, int]) -> tuple[list[VarRef],
+def _check_signals(c: Checker, connected: dict[str, int]) -> tuple[list[VarRef],
                                                                      dict[str, VarRef]]:
     """Recorded signals (default: outputs + unconnected inputs) and the metrics signals."""
     record: list[VarRef] = []
@@ -403,9 +181,9 @@ def _check_signals(c: _Checker, connected: dict[str, int]) -> tuple[list[VarRef]
     if spec.signals is None:
         for inst, table in c.vars.items():
             for kind in ("output", "input"):
-                record.extend(VarRef(inst, v.name, int(v.valueReference), _TYPES[v.type])
+                record.extend(VarRef(inst, v.name, int(v.valueReference), FMI_TYPES[v.type])
                               for v in (table or {}).values()
-                              if v.causality == kind and _TYPES.get(v.type, "String") != "String"
+                              if v.causality == kind and FMI_TYPES.get(v.type, "String") != "String"
                               and (kind == "output" or f"{inst}.{v.name}" not in connected))
     else:
         for i, key in enumerate(spec.signals):
@@ -439,7 +217,7 @@ def _check_signals(c: _Checker, connected: dict[str, int]) -> tuple[list[VarRef]
         for inst, table in c.vars.items():
             var = (table or {}).get(name)
             if var is not None and var.causality == causality and var.type != "String":
-                metrics[role] = VarRef(inst, name, int(var.valueReference), _TYPES[var.type])
+                metrics[role] = VarRef(inst, name, int(var.valueReference), FMI_TYPES[var.type])
                 break
     return record, metrics
 
@@ -471,7 +249,7 @@ def build_plan(scenario: Scenario, source: str, paths: dict[str, Path],
     ScenarioError
         With every problem found, each with its YAML path.
     """
-    c = _Checker(scenario, mds)
+    c = Checker(scenario, mds)
     c.problems.extend(load_problems or [])
     links, connected = _check_connections(c)
     pre_init, init = _check_instances(c, connected)

@@ -17,7 +17,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ..checks import _TYPES, build_plan
+from ..checker import FMI_TYPES as _TYPES
+from ..checks import build_plan
 from ..errors import Problem, ScenarioError
 from ..metrics import METRIC_KEYS
 from ..plan import convert_value
