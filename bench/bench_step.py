@@ -221,7 +221,7 @@ def controller_step(samples: int = 1250, z_ref: float = 1.0) -> dict:
     sys.path[:0] = [str(ROOT / "fmu_controller"), str(ROOT / "fmu_plant")]
     from scv_plant import PlantSimulator, VehicleParams
     from scv_qmm import ControllerSettings
-    from scv_qmm.latency_controller import make_controller
+    from scv_qmm.factory import make_controller
     ctl = make_controller(ControllerSettings())
     plant = PlantSimulator(VehicleParams(k_Rc=1.0), x0=(0.0, 0.0, 0.0, 0.0), dt=0.0005)
     cpu, statuses = [], []
