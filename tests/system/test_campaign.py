@@ -242,17 +242,20 @@ def test_keep_runs_keeps_each_run_folder(tiny):
     assert not (tiny / "keep" / "envelope_z.png").exists()
 
 
-@pytest.mark.parametrize("busy_s, least_s", [(0.0, 1.0), (1000.0, 1.0 + 5.0)])
-def test_a_run_over_its_time_limit_is_killed_and_recorded(tiny, tmp_path, busy_s, least_s):
+@pytest.mark.parametrize("busy_s, limit_s, least_s", [(0.0, 1.0, 1.0), (1000.0, 8.0, 8.0 + 5.0)])
+def test_a_run_over_its_time_limit_is_killed_and_recorded(tiny, tmp_path, busy_s, limit_s,
+                                                          least_s):
     """On its time limit a run gets SIGTERM (it stops between steps and frees its FMUs) and,
     when it hangs inside an FMI call (busy_s: a doStep of 1000 s), SIGKILL 5 s later; either
-    way the campaign removes the run's temporary folders (issue 16)."""
+    way the campaign removes the run's temporary folders (issue 16). The hanging case has a
+    limit long enough for the child to reach its first doStep on a loaded machine (with 1 s,
+    a child still importing at the limit stops on SIGTERM and the SIGKILL path is not tested)."""
     camp = write(tiny, CAMPAIGN.replace("stop_time: 1.0", "stop_time: 2000.0")
                  .replace("values: [0.5, 1.0]", "values: [1.0]").replace("[-1.0, 0.25]", "[-1.0]")
                  .replace("overrides: {run: {stop_time: 2000.0}}",
                           "overrides: {run: {stop_time: 2000.0}, system: {instances: {plant: "
                           f"{{parameters: {{busy_s: {busy_s}}}}}}}}}}}")
-                 + "executor: {timeout_s: 1.0}\n", "slow.yaml")
+                 + f"executor: {{timeout_s: {limit_s}}}\n", "slow.yaml")
     out = tmp_path / "slow"
     temp = tmp_path / "tmp"
     temp.mkdir()
@@ -262,7 +265,7 @@ def test_a_run_over_its_time_limit_is_killed_and_recorded(tiny, tmp_path, busy_s
     assert least_s <= time.monotonic() - start
     (row,) = rows(out)
     assert row["status"] == "failed" and row["failure_kind"] == "timeout"
-    assert row["failure"] == "killed after the time limit of 1 s"
+    assert row["failure"] == f"killed after the time limit of {limit_s:g} s"
     assert list(temp.iterdir()) == []
 
 
