@@ -21,6 +21,7 @@ Semantics
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import operator
 
@@ -60,16 +61,6 @@ VARIABLES = (
     _out("Delta", "m", "transom offset from the delayed cavity axis z + L theta - z(t - tau)"),
     _out("Rc", "m", "cavity radius at the planing location (k_Rc applied)"),
     _out("dRc", "m/s", "cavity contraction rate dRc/dt at the planing location (k_Rc applied)"),
-    _par("k_Rc", 1.0, "1", "cavity-radius scale (0.8 / 1.2 = the paper's -20 % / +20 %)", 0.0),
-    _par("V", _D.V, "m/s", "forward speed (constant)", 0.0),
-    _par("L", _D.L, "m", "vehicle length", 0.0),
-    _par("R", _D.R, "m", "vehicle radius", 0.0),
-    _par("Rn", _D.Rn, "m", "cavitator radius", 0.0),
-    _par("m", _D.m, "1", "vehicle/water density ratio", 0.0),
-    _par("n", _D.n, "1", "fin effectiveness", 0.0),
-    _par("sigma", _D.sigma, "1", "cavitation number", 0.0),
-    _par("Cx0", _D.Cx0, "1", "cavitator drag coefficient at sigma = 0", 0.0),
-    _par("g", _D.g, "m/s2", "gravitational acceleration"),
     _par("z0", 0.0, "m", "initial depth (pre-history is held at the initial state)"),
     _par("w0", 0.0, "m/s", "initial vertical velocity"),
     _par("theta0", 0.0, "rad", "initial pitch angle"),
@@ -78,9 +69,13 @@ VARIABLES = (
          "equal substeps h/n (= dt when dt divides h; a warning at the first step where it "
          "does not)", 0.0),
     _par("u_limit", 0.0, "rad", "optional actuator limit |delta| <= u_limit; 0 = inputs applied as given", 0.0),
-    VarSpec("cavitator_in_a11", "Boolean", "parameter", "fixed", True, None,
-            "include the cavitator's angle of attack in A(1,1) (false: fins-only variant)"),
-)
+) + tuple(
+    # the vehicle parameters, declared from scv_plant.VehicleParams' fields (one place)
+    VarSpec(f.name, "Real", "parameter", "fixed", getattr(_D, f.name), f.metadata["fmu"][0],
+            f.metadata["fmu"][1], f.metadata["fmu"][2])
+    if not isinstance(f.default, bool) else
+    VarSpec(f.name, "Boolean", "parameter", "fixed", f.default, None, f.metadata["fmu"][1])
+    for f in dataclasses.fields(scv_plant.VehicleParams))
 
 
 _REAL_OUTPUTS = tuple(v.name for v in VARIABLES if v.causality == "output" and v.kind == "Real")
@@ -103,10 +98,9 @@ class SupercavPlant(Fmi2Slave):
         self._h_checked = None   # the last communication step checked against dt
 
     def _params(self) -> "scv_plant.VehicleParams":
-        return scv_plant.VehicleParams(
-            g=self.g, m=self.m, n=self.n, Rn=self.Rn, R=self.R, L=self.L, V=self.V,
-            sigma=self.sigma, Cx0=self.Cx0, k_Rc=self.k_Rc,
-            cavitator_in_a11=bool(self.cavitator_in_a11))
+        return scv_plant.VehicleParams(**{
+            f.name: bool(getattr(self, f.name)) if isinstance(f.default, bool)
+            else getattr(self, f.name) for f in dataclasses.fields(scv_plant.VehicleParams)})
 
     def on_initialize(self) -> list:
         params = self._params()

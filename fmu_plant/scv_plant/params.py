@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from functools import cached_property
 
 import numpy as np
@@ -44,6 +44,12 @@ _FLOAT_RULES: tuple[tuple[str, bool, str, str], ...] = (
 )
 
 
+def _param(default, unit: str | None, description: str, vmin: float | None = None):
+    """A vehicle parameter with the FMU parameter it becomes (``metadata["fmu"]``: unit,
+    description, minimum): the plant FMU declares its vehicle parameters from these fields."""
+    return field(default=default, metadata={"fmu": (unit, description, vmin)})
+
+
 @dataclass(frozen=True)
 class VehicleParams:
     """Parameters of the longitudinal supercavitating-vehicle model (defaults = benchmark).
@@ -57,27 +63,29 @@ class VehicleParams:
     .. [2] Vanek, Bokor & Balas (2007), memory-effect planing model.
     """
 
-    g: float = 9.81
+    g: float = _param(9.81, "m/s2", "gravitational acceleration")
     """Gravitational acceleration [m/s^2], >= 0."""
-    m: float = 2.0
+    m: float = _param(2.0, "1", "vehicle/water density ratio", 0.0)
     """Vehicle/water density ratio [-], > 0."""
-    n: float = 0.5
+    n: float = _param(0.5, "1", "fin effectiveness", 0.0)
     """Fin effectiveness relative to the cavitator [-], >= 0 (> 0 for a trim to exist)."""
-    Rn: float = 0.0191
+    Rn: float = _param(0.0191, "m", "cavitator radius", 0.0)
     """Cavitator radius [m], > 0."""
-    R: float = 0.0508
+    R: float = _param(0.0508, "m", "vehicle radius", 0.0)
     """Vehicle (transom) radius [m], > 0 and < Rc(L)."""
-    L: float = 1.8
+    L: float = _param(1.8, "m", "vehicle length", 0.0)
     """Vehicle length, cavitator to transom [m], > 0."""
-    V: float = 75.0
+    V: float = _param(75.0, "m/s", "forward speed (constant)", 0.0)
     """Forward speed, constant [m/s], > 0."""
-    sigma: float = 0.03
+    sigma: float = _param(0.03, "1", "cavitation number", 0.0)
     """Cavitation number [-], in (0, 0.64)."""
-    Cx0: float = 0.82
+    Cx0: float = _param(0.82, "1", "cavitator drag coefficient at sigma = 0", 0.0)
     """Cavitator drag coefficient at sigma = 0 [-], > 0."""
-    k_Rc: float = 1.0
+    k_Rc: float = _param(1.0, "1", "cavity-radius scale (0.8 / 1.2 = the paper's -20 % / +20 %)",
+                         0.0)
     """Cavity-radius scale applied to Rc and dRc/dt [-], > 0 (0.8/1.2: paper's -/+20 %)."""
-    cavitator_in_a11: bool = True
+    cavitator_in_a11: bool = _param(True, None, "include the cavitator's angle of attack in A(1,1) "
+                                    "(false: fins-only variant)")
     """Include the cavitator's angle-of-attack term in A(1,1) (-(1+n)CV/(mL)); False gives the
     fins-only variant -nCV/(mL)."""
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import struct
+from dataclasses import fields
 from typing import NamedTuple, Sequence
 
 import numpy as np
@@ -36,8 +37,8 @@ MAGIC = b"SCVPLNT\x00"
 VERSION = 1
 _HEAD = struct.Struct("<8sII")
 _MID = struct.Struct("<ddq4dqqddq")
-_FIELDS = ("g", "m", "n", "Rn", "R", "L", "V", "sigma", "Cx0", "k_Rc", "cavitator_in_a11",
-           "dt", "t0", "x0[0]", "x0[1]", "x0[2]", "x0[3]", "u_limit[0]", "u_limit[1]")
+_FIELDS = tuple(f.name for f in fields(VehicleParams)) + (
+    "dt", "t0", "x0[0]", "x0[1]", "x0[2]", "x0[3]", "u_limit[0]", "u_limit[1]")
 
 
 class Snapshot(NamedTuple):
@@ -65,8 +66,7 @@ def config_vector(p: VehicleParams, dt: float, t0: float, x0: Sequence[float],
                   u_limit: tuple[float, float] | None) -> np.ndarray:
     """The configuration block (``_FIELDS``) of a simulator, little-endian float64."""
     lim = u_limit if u_limit is not None else (0.0, 0.0)  # 0: no limit (never valid)
-    vals = [p.g, p.m, p.n, p.Rn, p.R, p.L, p.V, p.sigma, p.Cx0, p.k_Rc,
-            1.0 if p.cavitator_in_a11 else 0.0, dt, t0, *x0, *lim]
+    vals = [float(getattr(p, f.name)) for f in fields(p)] + [dt, t0, *x0, *lim]
     return np.array(vals, dtype="<f8")
 
 
