@@ -117,8 +117,7 @@ class DesignInputs:
 
 
 def _vertices(s: ControllerSettings) -> tuple[DesignModel, Polytope]:
-    model = DesignModel(V=s.V, L=s.L, R=s.R, Rn=s.Rn, m=s.m, n=s.n, sigma=s.sigma, Cx0=s.Cx0,
-                        g=s.g, k_Rc=s.k_Rc, cavitator_in_A=s.cavitator_in_A)
+    model = DesignModel.of(s.vehicle)
     return model, Polytope(s.polytope, model, s.Ts)
 
 

@@ -150,9 +150,10 @@ class AugmentedBackup:
             return u_ff.copy(), detail + ", trim"
         return u_ff + sel.u, detail + ", outermost gain saturated"
 
-    def alone(self, ref: RefPoint, sel: Selection) -> tuple[np.ndarray, Status, str]:
-        """Command, status and detail when no online solve runs (``mode="augmented"``)."""
-        u, detail = self.law(ref.u_ff, sel)
+    def alone(self, u_ff: np.ndarray, sel: Selection) -> tuple[np.ndarray, Status, str]:
+        """Unsaturated command, status and detail of the sets' law alone (``mode="augmented"``,
+        and the latency-1 law with the feed-forward of the interval the command acts over)."""
+        u, detail = self.law(u_ff, sel)
         return u, (Status.CERTIFIED if sel.certified else Status.FALLBACK_INFEASIBLE), detail
 
     def refine(self, u: np.ndarray, status: Status, detail: str, ref: RefPoint, xi: np.ndarray,

@@ -106,7 +106,6 @@ class QMMController:
         self.online, self.backup, self.fallback = online, backup, fallback
         self.solver = None if online is None else online.solver
         self.new_planner, self.governor_iters = new_planner, governor_iters
-        self.planner = new_planner()
         self._sol0: Solution | None = None
         self.build_time = 0.0
         self.reset()
@@ -134,7 +133,6 @@ class QMMController:
         self.pi_raw: np.ndarray | None = None
         self.model_k: tuple | None = None
         self.reference: RefPoint | None = None
-        self._xi: tuple | None = None       # (reference, its augmented deviation) of the sample
         self.counts = {s.name: 0 for s in Status}
 
     def initial_command(self) -> np.ndarray:
@@ -195,10 +193,7 @@ class QMMController:
     def deviation(self, ref: RefPoint | None = None) -> np.ndarray:
         """Augmented deviation ``xi = [x(k) - x_r(k); ...; x(k-d) - x_r(k-d)]`` (the same
         deviations as the online request); ``ref`` defaults to this sample's reference."""
-        ref = self.reference if ref is None else ref
-        if self._xi is None or self._xi[0] is not ref:
-            self._xi = (ref, np.concatenate(self._deviations(ref)))
-        return self._xi[1]
+        return np.concatenate(self._deviations(self.reference if ref is None else ref))
 
     @property
     def measurement(self) -> np.ndarray | None:
@@ -255,7 +250,6 @@ class QMMController:
 
     # -- the pipeline ---------------------------------------------------------------------
     def _step(self, t: object, x_meas: object, z_ref: object, pi: object) -> list:
-        self._xi = None
         parsed = parse(t, x_meas, z_ref, pi, self._with_pi)
         if isinstance(parsed, str):
             return self._hold(Status.BAD_INPUT, parsed)
@@ -274,7 +268,7 @@ class QMMController:
         if self.online is not None:
             u, status, gamma, detail = self._online_law(ref, *found)
         else:
-            u, status, detail = self.backup.alone(ref, found)
+            u, status, detail = self.backup.alone(ref.u_ff, found)
             gamma, level = 0.0, float(found.level)
             if found.certified and self.governor_iters is not None:
                 self._gov_z = ref.z

@@ -52,8 +52,7 @@ def validated(settings: ControllerSettings | None) -> ControllerSettings:
 
 def design_model(s: ControllerSettings) -> DesignModel:
     """The controller's design model of the settings' vehicle."""
-    return DesignModel(V=s.V, L=s.L, R=s.R, Rn=s.Rn, m=s.m, n=s.n, sigma=s.sigma, Cx0=s.Cx0,
-                       g=s.g, k_Rc=s.k_Rc, cavitator_in_A=s.cavitator_in_A)
+    return DesignModel.of(s.vehicle)
 
 
 def from_settings(settings: ControllerSettings | None = None) -> QMMController:

@@ -168,9 +168,8 @@ class LatencyAwareController:
             self._probe(f)
         elif lat == 1 and self.law1 is not None:
             sel = self.law1.select(np.concatenate([law0.deviation(ref), self._v]), ref.tail)
-            u, detail = self.law1.law(ff_next, sel)
-            status = Status.CERTIFIED if sel.certified else Status.FALLBACK_INFEASIBLE
-            level = float(sel.level) if sel.certified else -1.0
+            u, status, detail = self.law1.alone(ff_next, sel)
+            level = float(sel.level)               # -1 outside every set
             u = np.clip(u, -self.u_max, self.u_max)
             if not np.all(np.isfinite(u)):
                 u, status = np.clip(ff_next, -self.u_max, self.u_max), Status.NO_GAIN

@@ -161,6 +161,13 @@ class DesignModel:
         self.cav = cavity(V, L, Rn, sigma, Cx0, k_Rc)
 
     # -- LPV matrices -------------------------------------------------------------------
+
+    @classmethod
+    def of(cls, vehicle) -> "DesignModel":
+        """The design model of a vehicle settings group
+        (:class:`~scv_qmm.setting_groups.VehicleSettings`; its fields are this constructor's
+        arguments)."""
+        return cls(**{f: getattr(vehicle, f) for f in vehicle.__dataclass_fields__})
     def A(self, pi1: float, pi3: float) -> np.ndarray:
         """Current-state matrix ``A(pi)``, shape (4, 4) [SI]."""
         e1, e2 = self.e

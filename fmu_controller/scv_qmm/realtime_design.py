@@ -146,9 +146,7 @@ def quick_table(settings, vertices: list, seeds: list[dict], n: int = 16) -> Sha
     """
     t0 = time.perf_counter()
     ex = ExactStrategy.from_settings(settings, vertices)
-    model = DesignModel(V=settings.V, L=settings.L, R=settings.R, Rn=settings.Rn, m=settings.m,
-                        n=settings.n, sigma=settings.sigma, Cx0=settings.Cx0, g=settings.g,
-                        k_Rc=settings.k_Rc, cavitator_in_A=settings.cavitator_in_A)
+    model = DesignModel.of(settings.vehicle)
     poly = Polytope(settings.polytope, model, settings.Ts)
     samples = []
     for seed in seeds[:n]:

@@ -73,12 +73,8 @@ class ControllerSettings:
                                 f"{type(group).__name__}")
             mine = {k: v for k, v in values.items() if _OWNER[k] == name}
             object.__setattr__(self, name, replace(group, **mine) if mine else group)
-
-    def __getattr__(self, name: str) -> object:
-        owner = _OWNER.get(name)
-        if owner is None:
-            raise AttributeError(f"ControllerSettings has no setting {name!r}")
-        return getattr(object.__getattribute__(self, owner), name)
+        for name, owner in _OWNER.items():    # flat reads as plain attributes (s.V: 40 ns,
+            object.__setattr__(self, name, getattr(getattr(self, owner), name))  # not 0.9 us)
 
     def __reduce__(self):
         return (_rebuild, (tuple(getattr(self, g) for g in GROUPS),))
