@@ -53,10 +53,6 @@ class OnlineSolve:
         self.cert_tol, self.norm_floor = cert_tol, norm_floor
         self._Dx_hist = np.tile(solver.Dx, d + 1)
 
-    @property
-    def name(self) -> str:
-        return self.solver.name
-
     def check(self, sol: Solution, req: SolveRequest) -> Certificate:
         """The certificate of ``sol`` for the sample of ``req``."""
         st = self.solver
