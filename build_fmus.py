@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import shutil
 import subprocess
 import sys
@@ -79,7 +80,9 @@ def stage(recipe: FmuRecipe, where: Path) -> Path:
     """Copy the script, the core and the vendored FMI layer into ``where``; return the script."""
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
     shutil.copy2(recipe.script, where / recipe.script.name)
-    shutil.copytree(recipe.core, where / recipe.core.name, ignore=ignore)
+    shutil.copytree(recipe.core, where / recipe.core.name,
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", "*.so.tmp"))
+    compile_kernels(where / recipe.core.name)
     # [interop] the C shim's sources (fmu_common/shim/) are compiled by buildtools.shim, not vendored
     shutil.copytree(ROOT / "fmu_common", where / recipe.fmi_package,
                     ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "shim"))
@@ -90,6 +93,26 @@ def stage(recipe: FmuRecipe, where: Path) -> Path:
         else:
             shutil.copy2(extra, target)
     return where / recipe.script.name
+
+
+def compile_kernels(package: Path) -> None:
+    """Compile a staged core package's ``_kernels.c`` (the controller's inner loops,
+    :mod:`scv_qmm.kernels`) next to it; the package's own ``build`` holds the flags.
+
+    Without a C compiler the FMU is built without the library (it then runs the numpy forms:
+    the same numbers, slower) and a warning says so.
+    """
+    loader = package / "kernels.py"
+    if not (package / "_kernels.c").is_file() or not loader.is_file():
+        return
+    spec = importlib.util.spec_from_file_location(f"_kernels_of_{package.name}", loader)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    try:
+        module.build(package)
+    except RuntimeError as exc:
+        print(f"build_fmus: warning: {exc}; {package.name} runs its numpy forms",
+              file=sys.stderr)
 
 
 def _fmt(value: float) -> str:

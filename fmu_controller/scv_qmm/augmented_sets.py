@@ -12,9 +12,12 @@ References
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from .kernels import LIB
 
 __all__ = ["NestedSets", "Selection"]
 
@@ -73,6 +76,14 @@ class NestedSets:
             S = Li.T @ U                         # Q(mu)^-1 = S diag(1/(1 + mu lam)) S'
             self._pairs.append((S.T.copy(), np.maximum(lam, 0.0), des.Y[j + 1] @ S,
                                 (des.Y[j] - des.Y[j + 1]) @ S))
+        # addresses for the compiled forms (scv_qmm.kernels)
+        self._xx = np.zeros((self.n, self.n))
+        self._xx_flat = self._xx.reshape(-1)
+        self._lamp = [p[1].ctypes.data for p in self._pairs]
+        self._y2, self._v = np.zeros(self.n), np.zeros(nv)
+        self._Y, self._S = np.zeros((nv, self.n)), np.zeros((nv, self.n))
+        self._y2p, self._vp = self._y2.ctypes.data, self._v.ctypes.data
+        self._Yp, self._Sp = self._Y.ctypes.data, self._S.ctypes.data
 
     def scale(self, tail: np.ndarray) -> float:
         """Margin scale ``a = min(1, min_c tail_c / m_c)`` for the available margin ``tail``."""
@@ -91,19 +102,24 @@ class NestedSets:
         a : float
             Margin scale (see :meth:`scale`).
         """
-        g = self._Pflat @ np.outer(xi, xi).ravel()
+        np.multiply.outer(xi, xi, out=self._xx)        # = np.outer(xi, xi)
+        g = (self._Pflat @ self._xx_flat).tolist()
         a2 = a * a
         if not a > 0.0 or not g[0] <= a2:
-            return Selection(False, -1.0, self.F[0] @ xi, float(g[0] / a2) if a > 0 else np.inf)
-        over = next((j for j, v in enumerate(g.tolist()) if v > a2), -1)
+            return Selection(False, -1.0, self.F[0] @ xi, g[0] / a2 if a > 0 else np.inf)
+        over = next((j for j, v in enumerate(g) if v > a2), -1)
         if over < 0:
-            return Selection(True, float(self.N - 1), self.F[-1] @ xi, float(g[0] / a2))
+            return Selection(True, float(self.N - 1), self.F[-1] @ xi, g[0] / a2)
         j = over - 1
         T, lam, Z0, Z1 = self._pairs[j]
         y = T @ xi
-        mu = _root(y * y / a2, lam)
+        if LIB is None:
+            mu = _root(y * y / a2, lam)
+        else:
+            y2 = np.divide(np.multiply(y, y, out=self._y2), a2, out=self._y2)
+            mu = LIB.scv_root(self.n, self._y2p, self._lamp[j])
         u = (Z0 + mu * Z1) @ (y / (1.0 + mu * lam))
-        return Selection(True, j + 1.0 - mu, u, float(g[0] / a2))
+        return Selection(True, j + 1.0 - mu, u, g[0] / a2)
 
     def member_value(self, xi: np.ndarray, level: float, a: float = 1.0) -> float:
         """``xi' Q(level)^-1 xi / a^2`` of the member ``level`` (``<= 1``: ``xi`` inside it)."""
@@ -123,16 +139,28 @@ class NestedSets:
         for every model of the polytope (``pi`` held over the sample). All vertices at once
         (:meth:`member_value` per vertex is the reference form).
         """
-        rho = self.rho[min(int(np.floor(level)), self.N - 1)]
+        j = math.floor(level)
+        rho = self.rho[min(j, self.N - 1)]
         S = (self._A @ xi + self._B @ u).reshape(self._nv, self.n)
         if level >= self.N - 1:
-            v = ((S @ self._P_last) * S).sum(axis=1)
+            Y = np.matmul(S, self._P_last, out=self._Y)
+            if LIB is None:
+                v = (Y * S).sum(axis=1)
+            else:
+                np.copyto(self._S, S)
+                LIB.scv_row_dots(self._nv, self.n, self._Yp, self._Sp, self._vp)
+                v = self._v
         else:
-            j = int(np.floor(level))
             T, lam, _, _ = self._pairs[j]
-            Y = S @ T.T
-            v = (Y * Y / (1.0 + (j + 1.0 - level) * lam)).sum(axis=1)
-        return bool(np.all(v / (a * a) <= rho * rho))
+            Y = np.matmul(S, T.T, out=self._Y)
+            if LIB is None:
+                v = (Y * Y / (1.0 + (j + 1.0 - level) * lam)).sum(axis=1)
+            else:
+                LIB.scv_member_values(self._nv, self.n, self._Yp, self._lamp[j],
+                                      j + 1.0 - level, self._vp)
+                v = self._v
+        aa, rr = a * a, rho * rho
+        return all(x / aa <= rr for x in v.tolist())    # = np.all(v / aa <= rr)
 
 
 def _root(y2: np.ndarray, lam: np.ndarray) -> float:

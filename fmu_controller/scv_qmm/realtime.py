@@ -41,6 +41,7 @@ from .certificate import TOL_U, Certificate, Solution
 from .lmi import arrow, lmi17_parts, np_bmat, psd_sqrt
 from .realtime_shapes import RealtimeSolution, box_qp, schur17, shape_certificate
 from .realtime_table import REGENERATE, RealtimeTableError, ShapeTable
+from .kernels import LIB
 from .solver import SolveOutcome, SolveRequest
 
 __all__ = ["RealtimeStrategy", "RealtimeSolution", "RealtimeTableWarning", "MAX_TRIES",
@@ -170,6 +171,7 @@ class RealtimeStrategy:
         R = 0.5 * (self.R + self.R.T)
         self._Rd = np.array([self.R[0, 0], self.R[1, 1]])
         self._r01 = 0.5 * (self.R[0, 1] + self.R[1, 0])
+        self._Rdf = (float(self._Rd[0]), float(self._Rd[1]))
         self._Rf = (float(R[0, 0]), float(R[0, 1]), float(R[1, 1]))
         self._NbT = self.Nb.T
         self._M3 = np.zeros((4, 3))                 # [G | f] of the sample
@@ -177,6 +179,13 @@ class RealtimeStrategy:
         self._K16 = self._K4.reshape(16, 9)
         self._Mv = (self._M3[:, None, :, None], self._M3[None, :, None, :])
         self._wreq, self._tkey, self._cmax = None, None, None
+        # work arrays of the compiled form (scv_qmm.kernels), their addresses taken once
+        self._P, self._wis = np.zeros((n, 9)), np.zeros(n)
+        self._box = np.zeros(4)                     # lo0, lo1, hi0, hi1 of the sample
+        self._vals, self._U = np.zeros(n), np.zeros((n, 2))
+        self._ptr = {k: getattr(self, k).ctypes.data
+                     for k in ("_P", "_wis", "_box", "_vals", "_U")}
+        self._ptr["lo"], self._ptr["hi"] = self._ptr["_box"], self._ptr["_box"] + 16
 
     # -- online ---------------------------------------------------------------------------
     def _terms(self, req: SolveRequest) -> None:
@@ -199,6 +208,7 @@ class RealtimeStrategy:
             self._cmax = np.minimum(C[:, 0], C[:, 1])
             self._cmax.flags.writeable = False
             self._tkey = key
+            self._ptr["cmax"] = self._cmax.ctypes.data
         return self._cmax
 
     def shape_values(self, req: SolveRequest, full: bool = True
@@ -206,7 +216,9 @@ class RealtimeStrategy:
         """Best ``gamma`` of every shape for one sample (the 2-D box QP in closed form).
 
         ``phi_S(u) = u'Hu + 2 g'u + c0`` per shape, from one product of the stacked
-        ``Q0^-1`` with the outer products of ``[G | f]`` (``f = Phi x(k) + Gd x(k-d)``).
+        ``Q0^-1`` with the outer products of ``[G | f]`` (``f = Phi x(k) + Gd x(k-d)``), then
+        the closed form of every shape (:func:`closed_form_values`, or its compiled twin in
+        :mod:`scv_qmm.kernels`: the same numbers, bit for bit).
 
         Parameters
         ----------
@@ -230,31 +242,20 @@ class RealtimeStrategy:
         M[:, :2] = self._wG
         M[:, 2] = self._wf
         np.multiply(*self._Mv, out=self._K4)
-        P = self._Qi16 @ self._K16          # columns (a, b) = 3a + b of [G0, G1, f]
-        Hd = P[:, 0:5:4] + self._Rd         # h00, h11
-        h01 = P[:, 1] + self._r01
-        gp = P[:, 2:6:3]                    # g0, g1
-        c0 = P[:, 8] + self._Wi @ self._wS + self._wq
-        det = Hd[:, 0] * Hd[:, 1] - h01 * h01
-        U = (h01[:, None] * P[:, 5::-3] - Hd[:, ::-1] * gp) / det[:, None]
-        GU = gp * U
-        phi = c0 + GU[:, 0] + GU[:, 1]
-        lo, hi = req.u_lo, req.u_hi
-        ok = (U >= lo) & (U <= hi)
-        inbox = ok[:, 0] & ok[:, 1]
+        P = np.matmul(self._Qi16, self._K16, out=self._P)  # columns 3a + b of [G0, G1, f]
+        wis = np.matmul(self._Wi, self._wS, out=self._wis)
         cmax = self._cmax_of(req.tail)
-        feas = phi <= cmax
-        vals = np.where(inbox & feas, phi, np.inf)
-        todo = feas > inbox                 # feasible, minimiser outside the box
-        if not full and np.count_nonzero(todo):
-            todo &= phi < vals[vals.argmin()]
-        if np.count_nonzero(todo):
-            k = np.nonzero(todo)[0]
-            H = (Hd[k, 0], h01[k], Hd[k, 1])
-            vk, uk = box_qp(H, (gp[k, 0], gp[k, 1]), c0[k], lo, hi)
-            vals[k] = np.where(vk <= cmax[k], vk, np.inf)
-            U[k] = uk
-        return vals, U, cmax
+        if LIB is None:
+            vals, U = closed_form_values(P, wis, self._wq, self._Rd, self._r01, req.u_lo,
+                                         req.u_hi, cmax, full)
+            return vals, U, cmax
+        box, ptr = self._box, self._ptr
+        box[:2] = req.u_lo
+        box[2:] = req.u_hi
+        LIB.scv_shape_values(self.n_shapes, ptr["_P"], ptr["_wis"], self._wq, *self._Rdf,
+                             self._r01, ptr["lo"], ptr["hi"], ptr["cmax"],
+                             int(full), ptr["_vals"], ptr["_U"])
+        return self._vals.copy(), self._U.copy(), cmax
 
     def solve(self, req: SolveRequest, prev: Solution | None,
               check: Callable[[Solution], Certificate]) -> tuple[SolveOutcome, Certificate | None]:
@@ -399,3 +400,38 @@ class RealtimeStrategy:
         if u0 < lo0 - TOL_U or u1 < lo1 - TOL_U or u0 > hi0 + TOL_U or u1 > hi1 + TOL_U:
             return Certificate(False, worst, eig, "(20) first move outside the bounds")
         return Certificate(True, worst, eig, "")
+
+
+def closed_form_values(P: np.ndarray, wis: np.ndarray, wq: float, Rd: np.ndarray, r01: float,
+                       lo: np.ndarray, hi: np.ndarray, cmax: np.ndarray, full: bool
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """``min phi`` over the box and its minimiser per shape, from the sample's products.
+
+    ``P`` (N, 9): ``Q0^-1`` against the outer products of ``[G | f]`` (column ``3a + b``);
+    ``wis``: ``W0^-1 . S`` per shape; ``phi_S(u) = u'Hu + 2 g'u + c0`` with ``H = [[P0 + R00,
+    P1 + r01], [., P4 + R11]]``, ``g = (P2, P5)``, ``c0 = P8 + wis + wq``. The numpy form of
+    ``scv_shape_values`` in ``_kernels.c`` (the reference it is tested against, bit for bit;
+    used when the library is not built). See :meth:`RealtimeStrategy.shape_values`.
+    """
+    Hd = P[:, 0:5:4] + Rd               # h00, h11
+    h01 = P[:, 1] + r01
+    gp = P[:, 2:6:3]                    # g0, g1
+    c0 = P[:, 8] + wis + wq
+    det = Hd[:, 0] * Hd[:, 1] - h01 * h01
+    U = (h01[:, None] * P[:, 5::-3] - Hd[:, ::-1] * gp) / det[:, None]
+    GU = gp * U
+    phi = c0 + GU[:, 0] + GU[:, 1]
+    ok = (U >= lo) & (U <= hi)
+    inbox = ok[:, 0] & ok[:, 1]
+    feas = phi <= cmax
+    vals = np.where(inbox & feas, phi, np.inf)
+    todo = feas > inbox                 # feasible, minimiser outside the box
+    if not full and np.count_nonzero(todo):
+        todo &= phi < vals[vals.argmin()]
+    if np.count_nonzero(todo):
+        k = np.nonzero(todo)[0]
+        H = (Hd[k, 0], h01[k], Hd[k, 1])
+        vk, uk = box_qp(H, (gp[k, 0], gp[k, 1]), c0[k], lo, hi)
+        vals[k] = np.where(vk <= cmax[k], vk, np.inf)
+        U[k] = uk
+    return vals, U

@@ -1,0 +1,128 @@
+"""The compiled inner loops (``scv_qmm/_kernels.c``) give numpy's numbers bit for bit (issue 15).
+
+Each kernel is compared with the numpy form it replaces (the reference the controller runs when
+the library is not built) on random cases chosen to reach every branch (in-box and boundary
+minimisers of the shape QP, infeasible shapes, NaN, both Newton exits), then the whole default
+controller is run along the paper's 1 m step with and without the library: every command,
+gamma, status and detail must be identical. The library is compiled from the current source
+into a temporary folder, so a stale build next to the sources cannot hide a change.
+"""
+from __future__ import annotations
+
+import hashlib
+import shutil
+
+import numpy as np
+import pytest
+
+from qmm_harness import TS, make_plant
+from scv_qmm import ControllerSettings, augmented_sets, kernels, realtime
+from scv_qmm.augmented_sets import _root
+from scv_qmm.factory import make_controller
+from scv_qmm.realtime import closed_form_values
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+                                reason="no C compiler: the controller runs its numpy forms")
+
+
+@pytest.fixture(scope="module")
+def lib(tmp_path_factory):
+    out = kernels.load(kernels.build(tmp_path_factory.mktemp("kernels")))
+    assert out is not None, "the freshly built library did not load"
+    return out
+
+
+def _bits(a) -> np.ndarray:
+    return np.asarray(a, dtype=np.float64).view(np.int64)
+
+
+def _ptr(a: np.ndarray) -> int:
+    assert a.flags.c_contiguous and a.dtype == np.float64
+    return a.ctypes.data
+
+
+def test_shape_values_match_the_numpy_form(lib):
+    rng = np.random.default_rng(7)
+    n, boundary, nan_cases = 48, 0, 0
+    with np.errstate(all="ignore"):
+        for trial in range(3000):
+            A = rng.standard_normal((n, 3, 3)) * rng.choice([1e-3, 1.0, 1e3])
+            P = np.ascontiguousarray(np.einsum("nij,nkj->nik", A, A).reshape(n, 9))
+            if trial % 50 == 0:
+                P[rng.integers(n), rng.integers(9)] = np.nan
+                nan_cases += 1
+            wis, wq = np.abs(rng.standard_normal(n)), float(abs(rng.standard_normal()))
+            Rd, r01 = np.abs(rng.standard_normal(2)) + 0.1, 0.1 * float(rng.standard_normal())
+            s = rng.choice([1e-3, 0.05, 1.0, 100.0])
+            lo, hi = -np.abs(rng.standard_normal(2)) * s, np.abs(rng.standard_normal(2)) * s
+            cmax = np.abs(rng.standard_normal(n)) * rng.choice([0.1, 10.0, 1e6])
+            full = bool(trial % 2)
+            v_np, U_np = closed_form_values(P, wis, wq, Rd, r01, lo, hi, cmax, full)
+            v_c, U_c = np.empty(n), np.empty((n, 2))
+            boundary += lib.scv_shape_values(n, _ptr(P), _ptr(wis), wq, float(Rd[0]),
+                                             float(Rd[1]), r01, _ptr(lo), _ptr(hi),
+                                             _ptr(cmax), int(full), _ptr(v_c), _ptr(U_c))
+            assert np.array_equal(_bits(v_np), _bits(v_c)), f"vals differ (case {trial})"
+            assert np.array_equal(_bits(U_np), _bits(U_c)), f"U differs (case {trial})"
+    assert boundary > 1000 and nan_cases > 0      # the box-QP branch was exercised
+
+
+def test_root_matches_the_numpy_form(lib):
+    rng = np.random.default_rng(8)
+    exits = set()
+    for trial in range(3000):
+        n = (16, 5, 8, 13, 40)[trial % 5]
+        lam = np.abs(rng.standard_normal(n)) * rng.choice([0.1, 1.0, 10.0])
+        y2 = np.abs(rng.standard_normal(n))
+        y2 *= rng.uniform(1.0, 3.0) / y2.sum()         # h(0) > 1: a root in (0, 1] or mu = 1
+        mu_np, mu_c = _root(y2, lam), lib.scv_root(n, _ptr(y2), _ptr(lam))
+        assert _bits(mu_np) == _bits(mu_c), f"case {trial}: {mu_np!r} vs {mu_c!r}"
+        exits.add(mu_np == 1.0)
+    assert exits == {True, False}
+
+
+def test_member_values_and_row_dots_match_the_numpy_forms(lib):
+    rng = np.random.default_rng(9)
+    for trial in range(2000):
+        nv, n = 4, (16, 3, 7, 8, 9, 17, 33)[trial % 7]
+        Y, Z = rng.standard_normal((nv, n)), rng.standard_normal((nv, n))
+        lam, s = np.abs(rng.standard_normal(n)), float(rng.uniform())
+        v = np.empty(nv)
+        lib.scv_member_values(nv, n, _ptr(Y), _ptr(lam), s, _ptr(v))
+        assert np.array_equal(_bits(v), _bits((Y * Y / (1.0 + s * lam)).sum(axis=1)))
+        lib.scv_row_dots(nv, n, _ptr(Z), _ptr(Y), _ptr(v))
+        assert np.array_equal(_bits(v), _bits((Z * Y).sum(axis=1)))
+
+
+def _closed_loop_digest(monkeypatch, library, mode: str, samples: int = 400) -> str:
+    monkeypatch.setattr(realtime, "LIB", library)
+    monkeypatch.setattr(augmented_sets, "LIB", library)
+    ctl = make_controller(ControllerSettings(mode=mode))
+    plant = make_plant(k_Rc=1.0)
+    h = hashlib.sha256()
+    for k in range(samples):
+        r = ctl.step(k * TS, plant.x, 1.0)
+        h.update(np.asarray(r.u, dtype=float).tobytes() + np.float64(r.gamma).tobytes())
+        h.update(repr((int(r.status), r.detail, r.aug_level)).encode())
+        plant.step(r.u, TS)
+    return h.hexdigest()
+
+
+@pytest.mark.parametrize("mode", ["realtime_augmented", "augmented"])
+def test_the_controller_is_bit_identical_with_and_without_the_library(lib, monkeypatch, mode):
+    assert _closed_loop_digest(monkeypatch, lib, mode) == \
+        _closed_loop_digest(monkeypatch, None, mode)
+
+
+def test_a_missing_or_stale_library_is_ignored(tmp_path):
+    assert kernels.load(tmp_path / "absent.so") is None
+    junk = tmp_path / kernels.LIB_NAME
+    junk.write_bytes(b"not a shared library")
+    assert kernels.load(junk) is None
+    stale = tmp_path / "stale.c"
+    stale.write_text("int scv_kernels_version(void) { return -1; }\n")
+    out = tmp_path / "stale.so"
+    import subprocess
+    subprocess.run([shutil.which("cc") or shutil.which("gcc"), "-shared", "-fPIC", "-o",
+                    str(out), str(stale)], check=True)
+    assert kernels.load(out) is None
