@@ -1,18 +1,19 @@
-/* Compiled inner loops of the controller's per-sample arithmetic (issue 15).
+/* Compiled per-sample arithmetic of the controller (issue 15), the twin of numpy forms.
  *
- * Each function does, element by element, exactly the IEEE operations of the numpy form it
- * replaces, in the same order, so the results are bit for bit those of numpy:
+ *   scv_rt_values      RealtimeStrategy.shape_values: the sample's terms, the products with
+ *                      the stacked shapes, the closed-form 2-D box QP of every shape
+ *                      (scv_shape_values, RealtimeStrategy's closed_form_values);
+ *   scv_rt_quad        the Schur form of (17) in RealtimeStrategy.certificate;
+ *   scv_sets_select    NestedSets.select (with scv_root, augmented_sets._root);
+ *   scv_sets_contracts NestedSets.contracts.
  *
- *   scv_shape_values   scv_qmm.realtime.RealtimeStrategy.shape_values after the two BLAS
- *                      products (the closed-form 2-D box QP of every shape, with box_qp);
- *   scv_root           scv_qmm.augmented_sets._root (Newton on the member level);
- *   scv_member_values  the per-vertex member values of NestedSets.contracts (inner member);
- *   scv_row_dots       the same for the innermost set (its stored P).
- *
- * Built with -ffp-contract=off (no fused multiply-add) and without -ffast-math; sums are
- * numpy's pairwise summation (pairwise_sum of numpy's loops_utils.h, reduce initial 0.0).
- * The numpy forms stay the reference: scv_qmm.kernels falls back to them when this library is
- * not built, and tests/unit/controller/test_qmm_kernels.py compares both bit for bit.
+ * Each does exactly the IEEE operations of its numpy form in the same order, so the results
+ * are the numpy form's bit for bit: element-wise operations one by one, every sum in numpy's
+ * pairwise order (pairwise_sum of numpy's loops_utils.h, add.reduce's initial 0.0), products
+ * in the deterministic forms of scv_qmm.kernels (mv, dot) rather than BLAS. Built with
+ * -ffp-contract=off (no fused multiply-add) and without -ffast-math. The numpy forms stay the
+ * reference: scv_qmm.kernels falls back to them when this library is not built, and
+ * tests/unit/controller/test_qmm_kernels.py compares both bit for bit.
  */
 #include <math.h>
 
@@ -20,7 +21,7 @@
 #define NUMPY_MIN(a, b) (isnan(a) ? (a) : ((a) < (b) ? (a) : (b)))
 
 /* raised with every change of the functions below (scv_qmm.kernels.VERSION) */
-int scv_kernels_version(void) { return 2; }
+int scv_kernels_version(void) { return 4; }
 
 /* np.clip(x, lo, hi) for float64 (numpy's _NPY_CLIP: min(max(x, lo), hi), NaN kept). */
 static double clip(double x, double lo, double hi)
@@ -170,27 +171,202 @@ double scv_root(int n, const double *y2, const double *lam)
     return mu;
 }
 
-/* v_i = sum_c Y_ic^2 / (1 + s lam_c) per row of Y (nv x n), as (Y * Y / (1 + s lam)).sum(1). */
-void scv_member_values(int nv, int n, const double *Y, const double *lam, double s, double *v)
+/* ---------------------------------------------------------------------------------------
+ * The deterministic forms (scv_qmm.kernels.mv and friends): every product below is summed in
+ * numpy's pairwise order along a contiguous last axis, so the numpy reference and this code
+ * agree bit for bit, and neither depends on the BLAS build.
+ */
+
+/* y = M x, M (m x n) row-major: (M * x).sum(-1) */
+static void mv(const double *M, int m, int n, const double *x, double *y)
 {
-    double t[128];
-    for (int i = 0; i < nv; i++) {
-        const double *y = Y + (long)n * i;
-        for (int c = 0; c < n && c < 128; c++)
-            t[c] = y[c] * y[c] / (1.0 + s * lam[c]);
-        v[i] = reduce_sum(t, n < 128 ? n : 128);
+    double t[1024];
+    for (int i = 0; i < m; i++) {
+        const double *row = M + (long)n * i;
+        for (int c = 0; c < n; c++)
+            t[c] = row[c] * x[c];
+        y[i] = reduce_sum(t, n);
     }
 }
 
-/* v_i = sum_c Z_ic S_ic per row (nv x n), as (Z * S).sum(1). */
-void scv_row_dots(int nv, int n, const double *Z, const double *S, double *v)
+/* x . y: (x * y).sum() */
+static double dot(const double *x, const double *y, int n)
 {
-    double t[128];
-    int m = n < 128 ? n : 128;
-    for (int i = 0; i < nv; i++) {
-        const double *z = Z + (long)n * i, *s = S + (long)n * i;
-        for (int c = 0; c < m; c++)
-            t[c] = z[c] * s[c];
-        v[i] = reduce_sum(t, m);
+    double t[1024];
+    for (int c = 0; c < n; c++)
+        t[c] = x[c] * y[c];
+    return reduce_sum(t, n);
+}
+
+/* The real-time strategy's per-sample context (RealtimeStrategy, field by field). */
+typedef struct {
+    int n, d, r;                                  /* shapes, delay samples, delay basis */
+    const double *Qi16, *Wi, *Kq, *Kw, *NbT, *Q1; /* n x 16, n x r*r, n x 16, n x r*r, r x 4, 4 x 4 */
+    double R00, R11, r01;                         /* QP: diag R, symmetrised R01 */
+    double *xs;                                   /* in: (d + 1) x 4 deviations */
+    double *Phi, *Gd, *G;                         /* in: 4 x 4, 4 x 4, 4 x 2 */
+    double *box;                                  /* in: lo0 lo1 hi0 hi1 */
+    const double *cmax;                           /* in: n (tail bound per shape) */
+    double *f, *S, *q;                            /* out: 4, r*r, 1: the sample's terms */
+    double *P, *wis, *vals, *U;                   /* out: n x 9, n, n, n x 2 */
+} rt_ctx;
+
+/* The sample's terms f = Phi x0 + Gd xd, S = sum_i r_i r_i' (r_i = Nb' x_i, i < d),
+ * q = x0' Q1 x0, then per shape P_k = [G | f]' Q0_k^-1 [G | f] (the upper triangle, all the
+ * closed form reads; the lower entries of P are left as they are) and W0_k^-1 . S, then the
+ * closed form of every shape (scv_shape_values). Returns its count. */
+int scv_rt_values(rt_ctx *c, int full)
+{
+    const int n = c->n, d = c->d, r = c->r;
+    const double *x0 = c->xs, *xd = c->xs + 4 * d;
+    double a[4], b[4], R[64 * 16], RT[16 * 64], M[12], MT[12], Z[12];
+    if (d > 64 || r > 16)
+        return -1;
+    mv(c->Phi, 4, 4, x0, a);
+    mv(c->Gd, 4, 4, xd, b);
+    for (int i = 0; i < 4; i++)
+        c->f[i] = a[i] + b[i];
+    for (int i = 0; i < d; i++)                   /* R (d x r) = X NbT' */
+        mv(c->NbT, r, 4, c->xs + 4 * i, R + r * i);
+    for (int i = 0; i < d; i++)
+        for (int k = 0; k < r; k++)
+            RT[d * k + i] = R[r * i + k];
+    for (int k = 0; k < r; k++)                   /* S = RT RT' */
+        for (int l = 0; l < r; l++)
+            c->S[r * k + l] = dot(RT + d * k, RT + d * l, d);
+    mv(c->Q1, 4, 4, x0, a);
+    c->q[0] = dot(x0, a, 4);
+    for (int i = 0; i < 4; i++) {                 /* M = [G | f] (4 x 3), row-major */
+        M[3 * i] = c->G[2 * i];
+        M[3 * i + 1] = c->G[2 * i + 1];
+        M[3 * i + 2] = c->f[i];
     }
+    for (int p = 0; p < 3; p++)                   /* MT = [G | f]' (3 x 4) */
+        for (int i = 0; i < 4; i++)
+            MT[4 * p + i] = M[3 * i + p];
+    for (int k = 0; k < n; k++) {                 /* P_k = MT Qi_k MT' (the 6 entries used) */
+        const double *Qi = c->Qi16 + 16 * k;
+        double *P = c->P + 9 * k;
+        for (int s2 = 0; s2 < 3; s2++)            /* Z[s] = Qi_k MT[s] */
+            mv(Qi, 4, 4, MT + 4 * s2, Z + 4 * s2);
+        for (int p = 0; p < 3; p++)
+            for (int s2 = p; s2 < 3; s2++)
+                P[3 * p + s2] = dot(MT + 4 * p, Z + 4 * s2, 4);
+        c->wis[k] = dot(c->Wi + (long)r * r * k, c->S, r * r);
+    }
+    return scv_shape_values(n, c->P, c->wis, c->q[0], c->R00, c->R11, c->r01, c->box,
+                            c->box + 2, c->cmax, full, c->vals, c->U);
+}
+
+/* The Schur form of (17) for shape k at the move (u0, u1): the quadratic
+ * (q + u'Ru) / (1 + tol) + m' Kq m + Kw . S with m = f + G u (RealtimeStrategy.certificate). */
+double scv_rt_quad(const rt_ctx *c, int k, double u0, double u1, double C00, double C01,
+                   double C11, double tol)
+{
+    double m[4], g[4], u[2] = {u0, u1};
+    const int r = c->r;
+    mv(c->G, 4, 2, u, g);
+    for (int i = 0; i < 4; i++)
+        m[i] = c->f[i] + g[i];
+    mv(c->Kq + 16 * k, 4, 4, m, g);
+    return ((c->q[0] + C00 * u0 * u0 + 2.0 * C01 * u0 * u1 + C11 * u1 * u1) / (1.0 + tol)
+            + dot(m, g, 4)) + dot(c->Kw + (long)r * r * k, c->S, r * r);
+}
+
+/* The augmented sets' per-sample context (NestedSets). Limits: n * n <= 1024, nv * n <= 1024. */
+typedef struct {
+    int N, n, nv;                 /* members, state size, vertices */
+    const double *Pflat;          /* N x n*n: the members' P */
+    const double *F;              /* N x 2 x n: the members' gains */
+    const double *T, *lam;        /* (N-1) x n x n, (N-1) x n: the interpolation pairs */
+    const double *Z0, *Z1;        /* (N-1) x 2 x n each */
+    const double *PlastT;         /* n x n: P of the innermost member, transposed */
+    const double *A, *B;          /* nv*n x n, nv*n x 2: vertex successors */
+    const double *rho;            /* N: guaranteed contraction per member */
+    double *xi, *u;               /* in: n, 2 */
+    double *g, *out;              /* out: N (xi' P_j xi); level, u0, u1, value */
+} sets_ctx;
+
+/* NestedSets.select: 0 outside the (scaled) outermost set, 1 in the innermost, 2 between
+ * members; out = (level, u0, u1, value). -1: sizes beyond the limits. */
+int scv_sets_select(sets_ctx *c, double a)
+{
+    const int N = c->N, n = c->n;
+    double xx[1024], y[32], y2[32], w[32], Z[64];
+    if (n * n > 1024 || n > 32)
+        return -1;
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++)
+            xx[n * i + j] = c->xi[i] * c->xi[j];
+    mv(c->Pflat, N, n * n, xx, c->g);
+    double a2 = a * a, g0 = c->g[0];
+    if (!(a > 0.0) || !(g0 <= a2)) {
+        mv(c->F, 2, n, c->xi, c->out + 1);
+        c->out[0] = -1.0;
+        c->out[3] = a > 0.0 ? g0 / a2 : INFINITY;
+        return 0;
+    }
+    int over = -1;
+    for (int j = 0; j < N; j++)
+        if (c->g[j] > a2) {
+            over = j;
+            break;
+        }
+    if (over < 0) {
+        mv(c->F + (long)2 * n * (N - 1), 2, n, c->xi, c->out + 1);
+        c->out[0] = (double)(N - 1);
+        c->out[3] = g0 / a2;
+        return 1;
+    }
+    int j = over - 1;
+    const double *T = c->T + (long)n * n * j, *lam = c->lam + (long)n * j;
+    const double *Z0 = c->Z0 + (long)2 * n * j, *Z1 = c->Z1 + (long)2 * n * j;
+    mv(T, n, n, c->xi, y);
+    for (int i = 0; i < n; i++)
+        y2[i] = y[i] * y[i] / a2;
+    double mu = scv_root(n, y2, lam);
+    for (int i = 0; i < 2 * n; i++)
+        Z[i] = Z0[i] + mu * Z1[i];
+    for (int i = 0; i < n; i++)
+        w[i] = y[i] / (1.0 + mu * lam[i]);
+    mv(Z, 2, n, w, c->out + 1);
+    c->out[0] = ((double)j + 1.0) - mu;
+    c->out[3] = g0 / a2;
+    return 2;
+}
+
+/* NestedSets.contracts: 1 when u maps xi into rho E(level) (scaled by a) at every vertex,
+ * 0 when not, -1: sizes beyond the limits or a non-finite level. */
+int scv_sets_contracts(sets_ctx *c, double level, double a)
+{
+    const int N = c->N, n = c->n, nv = c->nv;
+    double sa[1024], sb[1024], yv[32];
+    if (nv * n > 1024 || n > 32 || !isfinite(level))
+        return -1;
+    double fl = floor(level);
+    int j = (int)fl;
+    double rho = c->rho[j < N - 1 ? j : N - 1];
+    mv(c->A, nv * n, n, c->xi, sa);
+    mv(c->B, nv * n, 2, c->u, sb);
+    for (int i = 0; i < nv * n; i++)
+        sa[i] = sa[i] + sb[i];
+    double aa = a * a, rr = rho * rho;
+    for (int i = 0; i < nv; i++) {
+        const double *S = sa + n * i;
+        double v;
+        if (level >= N - 1) {
+            mv(c->PlastT, n, n, S, yv);
+            v = dot(yv, S, n);
+        } else {
+            mv(c->T + (long)n * n * j, n, n, S, yv);
+            const double *lam = c->lam + (long)n * j;
+            double s = ((double)j + 1.0) - level, t[32];
+            for (int k = 0; k < n; k++)
+                t[k] = yv[k] * yv[k] / (1.0 + s * lam[k]);
+            v = reduce_sum(t, n);
+        }
+        if (!(v / aa <= rr))
+            return 0;
+    }
+    return 1;
 }

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels import LIB
+from .kernels import LIB, SetsContext, context, mv
 
 __all__ = ["NestedSets", "Selection"]
 
@@ -57,7 +57,7 @@ class NestedSets:
         # imports this module; the annotation is not evaluated, so no import back)
         self.N = N = des.Q.shape[0]
         self.n = des.Q.shape[1]
-        self.F = des.F
+        self.F = np.ascontiguousarray(des.F, dtype=float)
         self.rho = des.rho
         self.margins = des.margins
         self._models = des.vertex_models()
@@ -66,8 +66,7 @@ class NestedSets:
         self._A = np.concatenate([A for A, _ in self._models]) if nv else np.zeros((0, n))
         self._B = np.concatenate([B for _, B in self._models]) if nv else np.zeros((0, 2))
         self._nv = nv
-        self._Pflat = des.P.reshape(N, -1)
-        self._P_last = des.P[-1].copy()
+        self._Pflat = np.ascontiguousarray(des.P.reshape(N, -1), dtype=float)
         self._margins = [float(m) for m in des.margins]
         self._pairs = []
         for j in range(N - 1):
@@ -76,14 +75,21 @@ class NestedSets:
             S = Li.T @ U                         # Q(mu)^-1 = S diag(1/(1 + mu lam)) S'
             self._pairs.append((S.T.copy(), np.maximum(lam, 0.0), des.Y[j + 1] @ S,
                                 (des.Y[j] - des.Y[j + 1]) @ S))
-        # addresses for the compiled forms (scv_qmm.kernels)
-        self._xx = np.zeros((self.n, self.n))
-        self._xx_flat = self._xx.reshape(-1)
-        self._lamp = [p[1].ctypes.data for p in self._pairs]
-        self._y2, self._v = np.zeros(self.n), np.zeros(nv)
-        self._Y, self._S = np.zeros((nv, self.n)), np.zeros((nv, self.n))
-        self._y2p, self._vp = self._y2.ctypes.data, self._v.ctypes.data
-        self._Yp, self._Sp = self._Y.ctypes.data, self._S.ctypes.data
+        # the sample's data, and the stacked constants of the compiled forms (scv_qmm.kernels)
+        self._PlastT = np.ascontiguousarray(des.P[-1].T)
+        self._ctx, self._ctxp, self._lib = None, None, LIB   # the library at construction
+        if LIB is not None and N > 1 and self.n <= 32 and nv * self.n <= 1024:
+            c = np.ascontiguousarray
+            self._ctx, self._ctxp = context(
+                SetsContext, N=N, n=self.n, nv=nv, Pflat=self._Pflat, F=self.F, T=c(np.stack([q[0] for q in self._pairs])),
+                lam=c(np.stack([q[1] for q in self._pairs])),
+                Z0=c(np.stack([q[2] for q in self._pairs])),
+                Z1=c(np.stack([q[3] for q in self._pairs])), PlastT=self._PlastT,
+                A=c(self._A, dtype=float), B=c(self._B, dtype=float),
+                rho=c(self.rho, dtype=float), xi=np.zeros(self.n), u=np.zeros(2),
+                g=np.zeros(N), out=np.zeros(4))
+            self._xib, self._ub = self._ctx._arrays["xi"], self._ctx._arrays["u"]
+            self._out = self._ctx._arrays["out"]
 
     def scale(self, tail: np.ndarray) -> float:
         """Margin scale ``a = min(1, min_c tail_c / m_c)`` for the available margin ``tail``."""
@@ -102,23 +108,24 @@ class NestedSets:
         a : float
             Margin scale (see :meth:`scale`).
         """
-        np.multiply.outer(xi, xi, out=self._xx)        # = np.outer(xi, xi)
-        g = (self._Pflat @ self._xx_flat).tolist()
+        if self._ctx is not None and xi.shape == self._xib.shape:
+            self._xib[:] = xi
+            where = self._lib.scv_sets_select(self._ctxp, a)   # 0 outside, 1 and 2 inside
+            if where >= 0:
+                level, u0, u1, value = self._out.tolist()
+                return Selection(where > 0, level, np.array([u0, u1]), value)
+        g = mv(self._Pflat, np.multiply.outer(xi, xi).ravel()).tolist()
         a2 = a * a
         if not a > 0.0 or not g[0] <= a2:
-            return Selection(False, -1.0, self.F[0] @ xi, g[0] / a2 if a > 0 else np.inf)
+            return Selection(False, -1.0, mv(self.F[0], xi), g[0] / a2 if a > 0 else np.inf)
         over = next((j for j, v in enumerate(g) if v > a2), -1)
         if over < 0:
-            return Selection(True, float(self.N - 1), self.F[-1] @ xi, g[0] / a2)
+            return Selection(True, float(self.N - 1), mv(self.F[-1], xi), g[0] / a2)
         j = over - 1
         T, lam, Z0, Z1 = self._pairs[j]
-        y = T @ xi
-        if LIB is None:
-            mu = _root(y * y / a2, lam)
-        else:
-            y2 = np.divide(np.multiply(y, y, out=self._y2), a2, out=self._y2)
-            mu = LIB.scv_root(self.n, self._y2p, self._lamp[j])
-        u = (Z0 + mu * Z1) @ (y / (1.0 + mu * lam))
+        y = mv(T, xi)
+        mu = _root(y * y / a2, lam)
+        u = mv(Z0 + mu * Z1, y / (1.0 + mu * lam))
         return Selection(True, j + 1.0 - mu, u, g[0] / a2)
 
     def member_value(self, xi: np.ndarray, level: float, a: float = 1.0) -> float:
@@ -139,26 +146,22 @@ class NestedSets:
         for every model of the polytope (``pi`` held over the sample). All vertices at once
         (:meth:`member_value` per vertex is the reference form).
         """
+        if self._ctx is not None and math.isfinite(level) and xi.shape == self._xib.shape:
+            self._xib[:] = xi
+            self._ub[:] = u
+            ok = self._lib.scv_sets_contracts(self._ctxp, level, a)
+            if ok >= 0:
+                return ok == 1
         j = math.floor(level)
         rho = self.rho[min(j, self.N - 1)]
-        S = (self._A @ xi + self._B @ u).reshape(self._nv, self.n)
+        S = (mv(self._A, xi) + mv(self._B, u)).reshape(self._nv, self.n)
         if level >= self.N - 1:
-            Y = np.matmul(S, self._P_last, out=self._Y)
-            if LIB is None:
-                v = (Y * S).sum(axis=1)
-            else:
-                np.copyto(self._S, S)
-                LIB.scv_row_dots(self._nv, self.n, self._Yp, self._Sp, self._vp)
-                v = self._v
+            Y = mv(S[:, None, :], self._PlastT[None])      # rows S_i' P_last
+            v = (Y * S).sum(axis=1)
         else:
             T, lam, _, _ = self._pairs[j]
-            Y = np.matmul(S, T.T, out=self._Y)
-            if LIB is None:
-                v = (Y * Y / (1.0 + (j + 1.0 - level) * lam)).sum(axis=1)
-            else:
-                LIB.scv_member_values(self._nv, self.n, self._Yp, self._lamp[j],
-                                      j + 1.0 - level, self._vp)
-                v = self._v
+            Y = mv(S[:, None, :], T[None])
+            v = (Y * Y / (1.0 + (j + 1.0 - level) * lam)).sum(axis=1)
         aa, rr = a * a, rho * rho
         return all(x / aa <= rr for x in v.tolist())    # = np.all(v / aa <= rr)
 

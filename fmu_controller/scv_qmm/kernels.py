@@ -12,6 +12,14 @@ The library is optional. :func:`build` compiles it with the machine's C compiler
 fmu_controller/scv_qmm/kernels.py``, ``build_fmus.py`` into the controller FMU's resources). When it is absent or does not load, :data:`LIB` is None and the callers use
 their numpy forms, which stay the reference: the same results, slower.
 
+**The deterministic forms.** A BLAS product sums in the order of the BLAS kernel the machine
+dispatches to, which no second implementation can follow. The per-sample products of the
+real-time strategy and of the sets are therefore written as :func:`mv` and :func:`dot`
+(element-wise products summed along a contiguous last axis, numpy's pairwise summation), which
+the C code does in the same order. Both forms give the same bits, on every machine and BLAS
+build. Construction-time work (designs, certificates of the stored shapes and sets) stays with
+numpy and LAPACK.
+
 Environment: ``SCV_QMM_KERNELS=0`` ignores the library (the numpy forms run).
 """
 from __future__ import annotations
@@ -23,11 +31,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ["LIB", "LIB_NAME", "SOURCE", "VERSION", "build", "load"]
+import numpy as np
+
+__all__ = ["LIB", "LIB_NAME", "SOURCE", "VERSION", "build", "load", "mv", "dot",
+           "RtContext", "SetsContext", "context"]
 
 SOURCE = Path(__file__).with_name("_kernels.c")
 LIB_NAME = "_kernels.so" if sys.platform != "win32" else "_kernels.dll"
-VERSION = 2
+VERSION = 4
 """``scv_kernels_version()`` this loader expects (a stale library is ignored); raised with
 every change of ``_kernels.c``'s functions."""
 CFLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-std=c99")
@@ -71,13 +82,68 @@ def load(path: Path | None = None) -> ctypes.CDLL | None:
             return None
         for name, args, res in (("scv_shape_values", (i, p, p, d, d, d, d, p, p, p, i, p, p), i),
                                 ("scv_root", (i, p, p), d),
-                                ("scv_member_values", (i, i, p, p, d, p), None),
-                                ("scv_row_dots", (i, i, p, p, p), None)):
+                                ("scv_rt_values", (p, i), i),
+                                ("scv_rt_quad", (p, i, d, d, d, d, d, d), d),
+                                ("scv_sets_select", (p, d), i),
+                                ("scv_sets_contracts", (p, d, d), i)):
             fn = getattr(lib, name)
             fn.argtypes, fn.restype = args, res
     except (OSError, AttributeError):
         return None
     return lib
+
+
+def mv(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``M @ x`` in the kernels' order: ``(M * x).sum(-1)`` (``M`` C-contiguous, any leading
+    dimensions; pairwise sums along each row)."""
+    return (M * x).sum(axis=-1)
+
+
+def dot(x: np.ndarray, y: np.ndarray) -> float:
+    """``x @ y`` in the kernels' order: ``(x * y).sum()``."""
+    return float((x * y).sum())
+
+
+class _Context(ctypes.Structure):
+    """A C context: numbers and the addresses of arrays it keeps alive (``_arrays``)."""
+
+    def bind(self, **values) -> "_Context":
+        self._arrays = getattr(self, "_arrays", {})
+        for name, v in values.items():
+            if isinstance(v, np.ndarray):
+                if v.dtype != np.float64 or not v.flags.c_contiguous:
+                    raise ValueError(f"kernels: {name} must be C-contiguous float64")
+                self._arrays[name] = v
+                v = v.ctypes.data
+            setattr(self, name, v)
+        return self
+
+
+_P, _D, _I = ctypes.c_void_p, ctypes.c_double, ctypes.c_int
+
+
+class RtContext(_Context):
+    """``rt_ctx`` of ``_kernels.c`` (the real-time strategy's sample)."""
+
+    _fields_ = [(k, _I) for k in ("n", "d", "r")] + \
+        [(k, _P) for k in ("Qi16", "Wi", "Kq", "Kw", "NbT", "Q1")] + \
+        [(k, _D) for k in ("R00", "R11", "r01")] + \
+        [(k, _P) for k in ("xs", "Phi", "Gd", "G", "box", "cmax", "f", "S", "q", "P", "wis",
+                           "vals", "U")]
+
+
+class SetsContext(_Context):
+    """``sets_ctx`` of ``_kernels.c`` (the augmented sets' sample)."""
+
+    _fields_ = [(k, _I) for k in ("N", "n", "nv")] + \
+        [(k, _P) for k in ("Pflat", "F", "T", "lam", "Z0", "Z1", "PlastT", "A", "B", "rho",
+                           "xi", "u", "g", "out")]
+
+
+def context(cls: type, **values) -> tuple[_Context, ctypes.c_void_p]:
+    """A bound context of ``cls`` and its address (what the kernels take)."""
+    ctx = cls().bind(**values)
+    return ctx, ctypes.cast(ctypes.pointer(ctx), ctypes.c_void_p)
 
 
 LIB = None if os.environ.get("SCV_QMM_KERNELS", "1") == "0" else load()

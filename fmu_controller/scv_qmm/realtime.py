@@ -41,7 +41,7 @@ from .certificate import TOL_U, Certificate, Solution
 from .lmi import arrow, lmi17_parts, np_bmat, psd_sqrt
 from .realtime_shapes import RealtimeSolution, box_qp, schur17, shape_certificate
 from .realtime_table import REGENERATE, RealtimeTableError, ShapeTable
-from .kernels import LIB
+from .kernels import LIB, RtContext, context, dot, mv
 from .solver import SolveOutcome, SolveRequest
 
 __all__ = ["RealtimeStrategy", "RealtimeSolution", "RealtimeTableWarning", "MAX_TRIES",
@@ -173,32 +173,53 @@ class RealtimeStrategy:
         self._r01 = 0.5 * (self.R[0, 1] + self.R[1, 0])
         self._Rdf = (float(self._Rd[0]), float(self._Rd[1]))
         self._Rf = (float(R[0, 0]), float(R[0, 1]), float(R[1, 1]))
-        self._NbT = self.Nb.T
-        self._M3 = np.zeros((4, 3))                 # [G | f] of the sample
-        self._K4 = np.zeros((4, 4, 3, 3))           # its outer products, (16, 9) as _K16
-        self._K16 = self._K4.reshape(16, 9)
-        self._Mv = (self._M3[:, None, :, None], self._M3[None, :, None, :])
+        self._NbT = np.ascontiguousarray(self.Nb.T)
+        self._Q1c = np.ascontiguousarray(self.Q1)
+        self._Kq16, self._Kwf = self._Kq.reshape(n, 16), self._Kw.reshape(n, r * r)
+        self._Qi = self._Qi16.reshape(n, 4, 4)
         self._wreq, self._tkey, self._cmax = None, None, None
-        # work arrays of the compiled form (scv_qmm.kernels), their addresses taken once
+        # the sample's data and terms, shared by both forms (scv_qmm.kernels)
+        self._xsb, self._box = np.zeros((self.d + 1, 4)), np.zeros(4)   # box: lo0 lo1 hi0 hi1
+        self._Phib, self._Gdb, self._Gb = np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 2))
+        self._f, self._S, self._q = np.zeros(4), np.zeros(r * r), np.zeros(1)
         self._P, self._wis = np.zeros((n, 9)), np.zeros(n)
-        self._box = np.zeros(4)                     # lo0, lo1, hi0, hi1 of the sample
         self._vals, self._U = np.zeros(n), np.zeros((n, 2))
-        self._ptr = {k: getattr(self, k).ctypes.data
-                     for k in ("_P", "_wis", "_box", "_vals", "_U")}
-        self._ptr["lo"], self._ptr["hi"] = self._ptr["_box"], self._ptr["_box"] + 16
+        self._ctx, self._ctxp, self._lib = None, None, LIB   # the library at construction
+        if LIB is not None and n and self.d <= 64 and r <= 16:
+            self._ctx, self._ctxp = context(
+                RtContext, n=n, d=self.d, r=r, Qi16=self._Qi16, Wi=self._Wi, Kq=self._Kq16,
+                Kw=self._Kwf, NbT=self._NbT, Q1=self._Q1c, R00=self._Rdf[0], R11=self._Rdf[1],
+                r01=float(self._r01), xs=self._xsb, Phi=self._Phib, Gd=self._Gdb, G=self._Gb,
+                box=self._box, f=self._f, S=self._S, q=self._q, P=self._P, wis=self._wis,
+                vals=self._vals, U=self._U)
 
     # -- online ---------------------------------------------------------------------------
-    def _terms(self, req: SolveRequest) -> None:
-        """The sample's terms shared by :meth:`shape_values` and :meth:`certificate`:
-        ``f = Phi x(k) + Gd x(k-d)``, ``S = sum_i r_i r_i'`` and ``x'Q1x``."""
-        xs, d = req.xs, self.d
+    def _load(self, req: SolveRequest) -> None:
+        """Copy the sample's data into the work arrays both forms read."""
+        xsb = self._xsb
+        for i, x in enumerate(req.xs):
+            xsb[i] = x
         Phi, Gd, G = req.current
-        x0 = xs[0]
-        f = Phi @ x0 + Gd @ xs[d]
-        Rs = self._NbT @ np.array(xs[:d]).T
-        self._wreq, self._wf, self._wG = req, f, G
-        self._wS = (Rs @ Rs.T).ravel()
-        self._wq = float(x0 @ self.Q1 @ x0)
+        self._Phib[...] = Phi
+        self._Gdb[...] = Gd
+        self._Gb[...] = G
+        box = self._box
+        box[:2] = req.u_lo
+        box[2:] = req.u_hi
+        self._wreq = req
+
+    def _terms(self, req: SolveRequest) -> None:
+        """The sample's terms shared by :meth:`shape_values` and :meth:`certificate` (numpy
+        form): ``f = Phi x(k) + Gd x(k-d)``, ``S = sum_i r_i r_i'`` (``r_i = Nb' x(k-i)``,
+        ``i < d``) and ``q = x'Q1x``, in the work arrays."""
+        self._load(req)
+        X, d = self._xsb, self.d
+        x0 = X[0]
+        self._f[:] = mv(self._Phib, x0) + mv(self._Gdb, X[d])
+        R = mv(self._NbT[None], X[:d, None, :])             # (d, r): r_i
+        RT = np.ascontiguousarray(R.T)
+        self._S[:] = mv(RT[:, None, :], RT[None]).ravel()    # (r, r): sum_i r_i r_i'
+        self._q[0] = dot(x0, mv(self._Q1c, x0))
 
     def _cmax_of(self, tail: np.ndarray) -> np.ndarray:
         """``min_j tail_j^2 / X0_jj`` per shape (kept while the tail does not change)."""
@@ -208,17 +229,18 @@ class RealtimeStrategy:
             self._cmax = np.minimum(C[:, 0], C[:, 1])
             self._cmax.flags.writeable = False
             self._tkey = key
-            self._ptr["cmax"] = self._cmax.ctypes.data
+            if self._ctx is not None:
+                self._ctx.bind(cmax=self._cmax)
         return self._cmax
 
     def shape_values(self, req: SolveRequest, full: bool = True
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Best ``gamma`` of every shape for one sample (the 2-D box QP in closed form).
 
-        ``phi_S(u) = u'Hu + 2 g'u + c0`` per shape, from one product of the stacked
+        ``phi_S(u) = u'Hu + 2 g'u + c0`` per shape, from the products of the stacked
         ``Q0^-1`` with the outer products of ``[G | f]`` (``f = Phi x(k) + Gd x(k-d)``), then
-        the closed form of every shape (:func:`closed_form_values`, or its compiled twin in
-        :mod:`scv_qmm.kernels`: the same numbers, bit for bit).
+        the closed form of every shape (:func:`closed_form_values`). The compiled twin
+        (``scv_rt_values`` of :mod:`scv_qmm.kernels`) gives the same numbers, bit for bit.
 
         Parameters
         ----------
@@ -237,25 +259,20 @@ class RealtimeStrategy:
         cmax : ndarray, shape (N,)
             ``min_j tail_j^2 / X0_jj`` (read-only).
         """
-        self._terms(req)
-        M = self._M3
-        M[:, :2] = self._wG
-        M[:, 2] = self._wf
-        np.multiply(*self._Mv, out=self._K4)
-        P = np.matmul(self._Qi16, self._K16, out=self._P)  # columns 3a + b of [G0, G1, f]
-        wis = np.matmul(self._Wi, self._wS, out=self._wis)
         cmax = self._cmax_of(req.tail)
-        if LIB is None:
-            vals, U = closed_form_values(P, wis, self._wq, self._Rd, self._r01, req.u_lo,
-                                         req.u_hi, cmax, full)
-            return vals, U, cmax
-        box, ptr = self._box, self._ptr
-        box[:2] = req.u_lo
-        box[2:] = req.u_hi
-        LIB.scv_shape_values(self.n_shapes, ptr["_P"], ptr["_wis"], self._wq, *self._Rdf,
-                             self._r01, ptr["lo"], ptr["hi"], ptr["cmax"],
-                             int(full), ptr["_vals"], ptr["_U"])
-        return self._vals.copy(), self._U.copy(), cmax
+        if self._ctx is not None:
+            self._load(req)
+            self._lib.scv_rt_values(self._ctxp, int(full))
+            return self._vals.copy(), self._U.copy(), cmax
+        self._terms(req)
+        with np.errstate(all="ignore"):
+            MT = np.concatenate([self._Gb.T, self._f[None]])  # [G | f]', (3, 4)
+            Z = mv(self._Qi[:, None], MT[None, :, None, :])   # (N, 3, 4): Qi_k MT[s]
+            P = mv(MT[None, :, None, :], Z[:, None]).reshape(-1, 9)  # [G | f]' Qi_k [G | f]
+            wis = mv(self._Wi, self._S)
+            vals, U = closed_form_values(P, wis, float(self._q[0]), self._Rd, self._r01,
+                                         req.u_lo, req.u_hi, cmax, full)
+        return vals, U, cmax
 
     def solve(self, req: SolveRequest, prev: Solution | None,
               check: Callable[[Solution], Certificate]) -> tuple[SolveOutcome, Certificate | None]:
@@ -269,8 +286,7 @@ class RealtimeStrategy:
         the sample-dependent LMI (17) and is identical to it in value up to roundoff.
         """
         t0 = time.perf_counter()
-        with np.errstate(all="ignore"):
-            vals, U, cmax = self.shape_values(req, full=False)
+        vals, U, cmax = self.shape_values(req, full=False)
         k = int(vals.argmin())              # the first candidate (unless all are infeasible)
         cert = None
         if math.isfinite(float(vals[k])):
@@ -305,8 +321,7 @@ class RealtimeStrategy:
             if k == first and tried:
                 continue
             if k == kp and not math.isfinite(float(vals[k])):
-                with np.errstate(all="ignore"):   # skipped by full=False: evaluate it exactly
-                    vals, U, cmax = self.shape_values(req, full=True)
+                vals, U, cmax = self.shape_values(req, full=True)  # skipped by full=False
             if not math.isfinite(float(vals[k])):
                 continue
             tried += 1
@@ -378,9 +393,12 @@ class RealtimeStrategy:
             self._terms(req)
         tol = self.tol
         R00, R01, R11 = self._Rf
-        m = self._wf + self._wG @ sol.u
-        quad = (self._wq + R00 * u0 * u0 + 2.0 * R01 * u0 * u1 + R11 * u1 * u1) / (1.0 + tol) \
-            + float(m @ (self._Kq[k] @ m)) + float(self._Kw[k].ravel() @ self._wS)
+        if self._ctx is not None:
+            quad = self._lib.scv_rt_quad(self._ctxp, k, u0, u1, R00, R01, R11, tol)
+        else:
+            m = self._f + mv(self._Gb, sol.u)
+            quad = (float(self._q[0]) + R00 * u0 * u0 + 2.0 * R01 * u0 * u1 + R11 * u1 * u1) \
+                / (1.0 + tol) + dot(m, mv(self._Kq[k], m)) + dot(self._Kwf[k], self._S)
         margin = c * (1.0 + tol) - quad
         e17 = margin / c - tol
         if not margin >= 0.0:

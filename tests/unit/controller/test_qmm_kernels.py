@@ -1,10 +1,11 @@
-"""The compiled inner loops (``scv_qmm/_kernels.c``) give numpy's numbers bit for bit (issue 15).
+"""The compiled per-sample arithmetic (``scv_qmm/_kernels.c``) gives the numpy forms' numbers bit
+for bit (issue 15).
 
-Each kernel is compared with the numpy form it replaces (the reference the controller runs when
-the library is not built) on random cases chosen to reach every branch (in-box and boundary
-minimisers of the shape QP, infeasible shapes, NaN, both Newton exits), then the whole default
-controller is run along the paper's 1 m step with and without the library: every command,
-gamma, status and detail must be identical. The library is compiled from the current source
+Each kernel is compared with its numpy form (the reference the controller runs when the library
+is not built) on random cases chosen to reach every branch (in-box and boundary minimisers of
+the shape QP, infeasible shapes, NaN, both Newton exits, every member of the sets, both
+latency laws' sets), then the whole controller is run along the paper's 1 m step with and
+without the library: every command, gamma, status and detail must be identical. The library is compiled from the current source
 into a temporary folder, so a stale build next to the sources cannot hide a change.
 """
 from __future__ import annotations
@@ -20,6 +21,7 @@ from scv_qmm import ControllerSettings, augmented_sets, kernels, realtime
 from scv_qmm.augmented_sets import _root
 from scv_qmm.factory import make_controller
 from scv_qmm.realtime import closed_form_values
+from scv_qmm.solver import SolveRequest
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
                                 reason="no C compiler: the controller runs its numpy forms")
@@ -81,23 +83,73 @@ def test_root_matches_the_numpy_form(lib):
     assert exits == {True, False}
 
 
-def test_member_values_and_row_dots_match_the_numpy_forms(lib):
-    rng = np.random.default_rng(9)
+def _pair(monkeypatch, library, mode: str = "realtime_augmented"):
+    """The default controller built with ``library`` (None: the numpy forms)."""
+    monkeypatch.setattr(realtime, "LIB", library)
+    monkeypatch.setattr(augmented_sets, "LIB", library)
+    return make_controller(ControllerSettings(mode=mode))
+
+
+def test_the_realtime_values_and_certificate_match_the_numpy_forms(lib, monkeypatch):
+    """Random samples (states over six decades, any convex model of the polytope, bounds that
+    cut or not): every shape's value and move, and the (17) margin of every shape at its move
+    and at a random move, bit for bit."""
+    c_st = _pair(monkeypatch, lib).law0.online.solver
+    np_st = _pair(monkeypatch, None).law0.online.solver
+    assert c_st._ctx is not None and np_st._ctx is None
+    rng = np.random.default_rng(10)
+    verts, d = c_st.vertices, c_st.d
+    verdicts = set()
+    for trial in range(120):
+        w = rng.dirichlet(np.ones(len(verts)))
+        current = tuple(sum(wi * v[j] for wi, v in zip(w, verts)) for j in range(3))
+        scale = 10.0 ** rng.uniform(-4, 2)
+        xs = [rng.standard_normal(4) * scale for _ in range(d + 1)]
+        hi = np.abs(rng.standard_normal(2)) * 10.0 ** rng.uniform(-3, 0)
+        lo = -np.abs(rng.standard_normal(2)) * 10.0 ** rng.uniform(-3, 0)
+        req = SolveRequest(xs, current, lo, hi, np.abs(rng.standard_normal(2)) * 0.2)
+        full = bool(trial % 2)
+        got, want = c_st.shape_values(req, full), np_st.shape_values(req, full)
+        for g, w_ in zip(got, want):
+            assert np.array_equal(_bits(g), _bits(w_)), f"case {trial}"
+        vals, U, cmax = got
+        for k in range(c_st.n_shapes):
+            for u in (U[k], rng.standard_normal(2) * 0.05):
+                c = float(vals[k]) if np.isfinite(vals[k]) else float(cmax[k]) + 1e-3
+                sol = c_st.solution(k, abs(c) + 1e-12, u)
+                a, b = c_st.certificate(sol, req), np_st.certificate(sol, req)
+                assert (a.ok, a.reason) == (b.ok, b.reason)
+                verdicts.add(a.ok)
+                assert _bits(a.min_eigs["17"]) == _bits(b.min_eigs["17"]), f"case {trial}"
+    assert verdicts == {True, False}
+
+
+@pytest.mark.parametrize("law", ["law0", "law1"])
+def test_the_sets_select_and_contract_as_the_numpy_forms(lib, monkeypatch, law):
+    """Random deviations around every member (inside the innermost, between members,
+    outside), margin scales, moves and levels: selection and contraction, bit for bit."""
+    pick = (lambda c: c.law0.backup.sets) if law == "law0" else (lambda c: c.law1.sets)
+    c_sets, np_sets = pick(_pair(monkeypatch, lib)), pick(_pair(monkeypatch, None))
+    assert c_sets._ctx is not None and np_sets._ctx is None
+    rng = np.random.default_rng(11)
+    where = set()
     for trial in range(2000):
-        nv, n = 4, (16, 3, 7, 8, 9, 17, 33)[trial % 7]
-        Y, Z = rng.standard_normal((nv, n)), rng.standard_normal((nv, n))
-        lam, s = np.abs(rng.standard_normal(n)), float(rng.uniform())
-        v = np.empty(nv)
-        lib.scv_member_values(nv, n, _ptr(Y), _ptr(lam), s, _ptr(v))
-        assert np.array_equal(_bits(v), _bits((Y * Y / (1.0 + s * lam)).sum(axis=1)))
-        lib.scv_row_dots(nv, n, _ptr(Z), _ptr(Y), _ptr(v))
-        assert np.array_equal(_bits(v), _bits((Z * Y).sum(axis=1)))
+        xi = rng.standard_normal(c_sets.n) * 10.0 ** rng.uniform(-4, 0)
+        a = float(rng.choice([1.0, rng.uniform(0.05, 1.0), 0.0]))
+        s1, s2 = c_sets.select(xi, a), np_sets.select(xi, a)
+        assert (s1.certified, _bits(s1.level), _bits(s1.value)) == \
+            (s2.certified, _bits(s2.level), _bits(s2.value)), f"case {trial}"
+        assert np.array_equal(_bits(s1.u), _bits(s2.u)), f"case {trial}"
+        where.add(-1 if not s1.certified else int(s1.level == c_sets.N - 1))
+        level = s1.level if s1.certified else float(rng.uniform(0, c_sets.N - 1))
+        u = s1.u + rng.standard_normal(2) * 10.0 ** rng.uniform(-5, -1)
+        if a > 0:
+            assert c_sets.contracts(xi, u, level, a) == np_sets.contracts(xi, u, level, a)
+    assert where == {-1, 0, 1}                  # outside, between members, innermost
 
 
 def _closed_loop_digest(monkeypatch, library, mode: str, samples: int = 400) -> str:
-    monkeypatch.setattr(realtime, "LIB", library)
-    monkeypatch.setattr(augmented_sets, "LIB", library)
-    ctl = make_controller(ControllerSettings(mode=mode))
+    ctl = _pair(monkeypatch, library, mode)
     plant = make_plant(k_Rc=1.0)
     h = hashlib.sha256()
     for k in range(samples):
@@ -108,7 +160,7 @@ def _closed_loop_digest(monkeypatch, library, mode: str, samples: int = 400) -> 
     return h.hexdigest()
 
 
-@pytest.mark.parametrize("mode", ["realtime_augmented", "augmented"])
+@pytest.mark.parametrize("mode", ["realtime_augmented", "realtime", "augmented"])
 def test_the_controller_is_bit_identical_with_and_without_the_library(lib, monkeypatch, mode):
     assert _closed_loop_digest(monkeypatch, lib, mode) == \
         _closed_loop_digest(monkeypatch, None, mode)
