@@ -16,8 +16,10 @@ wall-time figures and in thread CPU time for the CPU-time figures. Printed:
   whole wall time (and CPU time) against its own loop time;
 * **controller step** (:func:`controller_step`): thread CPU time of the default controller's
   ``step`` (``make_controller(ControllerSettings())``: the FMU's controller, ``command_latency``
-  auto) on the paper 1 m step against the plant core, 1250 samples, median and p99 (run in
-  a child process when the co-simulation ran: the FMUs leave their own ``scv_qmm`` loaded);
+  auto) on the paper 1 m step against the plant core, 1250 samples, median and p99; after the
+  co-simulation figures it runs in child processes (the FMUs leave their own ``scv_qmm``
+  loaded), once with the compiled kernels (as shipped) and once with the numpy forms
+  (``SCV_QMM_KERNELS=0``) as the baseline;
 * ``--soak STOP_TIME``: only VmRSS along a run of the paper scenario to STOP_TIME (issue 16).
 
 The machine (cores, platform) and the load average at start and end are printed: on a shared
@@ -220,7 +222,7 @@ def controller_step(samples: int = 1250, z_ref: float = 1.0) -> dict:
     """
     sys.path[:0] = [str(ROOT / "fmu_controller"), str(ROOT / "fmu_plant")]
     from scv_plant import PlantSimulator, VehicleParams
-    from scv_qmm import ControllerSettings
+    from scv_qmm import ControllerSettings, kernels
     from scv_qmm.factory import make_controller
     ctl = make_controller(ControllerSettings())
     plant = PlantSimulator(VehicleParams(k_Rc=1.0), x0=(0.0, 0.0, 0.0, 0.0), dt=0.0005)
@@ -232,7 +234,8 @@ def controller_step(samples: int = 1250, z_ref: float = 1.0) -> dict:
         cpu.append(time.thread_time() - c0)
         statuses.append(int(r.status))
         plant.step(u=(float(r.u[0]), float(r.u[1])), h=TS)
-    return {"cpu_s": cpu, "certified": sum(s == 0 for s in statuses), "samples": samples}
+    return {"cpu_s": cpu, "certified": sum(s == 0 for s in statuses), "samples": samples,
+            "kernels": kernels.LIB is not None}
 
 
 def report_controller(ctl: dict, unit: float) -> None:
@@ -240,7 +243,8 @@ def report_controller(ctl: dict, unit: float) -> None:
     process that ran it)."""
     cpu = np.asarray(ctl["cpu_s"])
     unit = ctl.get("unit_s", unit)
-    print(f"controller step (default controller, thread CPU, {ctl['samples']} samples, "
+    how = "compiled kernels" if ctl.get("kernels") else "numpy forms, no compiled kernels"
+    print(f"controller step (default controller, {how}, thread CPU, {ctl['samples']} samples, "
           f"{ctl['certified']} certified; CPU unit {unit * 1e6:.2f} us in its process): median "
           f"{_fig(float(np.median(cpu)), unit)}, p99 {_fig(float(np.percentile(cpu, 99)), unit)}")
 
@@ -288,12 +292,14 @@ def main(argv: list[str] | None = None) -> int:
         if not args.no_controller and args.no_cosim:
             res["controller"] = controller_step(args.samples)
         elif not args.no_controller:   # a fresh process: the FMUs left their scv_qmm loaded
-            child = tmp / "controller.json"
-            subprocess.run([sys.executable, __file__, "--no-cosim", "--samples",
-                            str(args.samples), "--json", str(child)], check=True,
-                           capture_output=True)
-            got = json.loads(child.read_text())
-            res["controller"] = {**got["controller"], "unit_s": got["cpu_unit_s"]}
+            # with the compiled kernels (as shipped), then the numpy forms as the baseline
+            for key, flag in (("controller", "1"), ("controller_numpy", "0")):
+                child = tmp / f"{key}.json"
+                subprocess.run([sys.executable, __file__, "--no-cosim", "--samples",
+                                str(args.samples), "--json", str(child)], check=True,
+                               capture_output=True, env={**os.environ, "SCV_QMM_KERNELS": flag})
+                got = json.loads(child.read_text())
+                res[key] = {**got["controller"], "unit_s": got["cpu_unit_s"]}
     unit_runs += measure_unit()
     cpu_unit_runs += measure_unit(clock=time.thread_time)
     unit, cpu_unit = float(np.median(unit_runs)), float(np.median(cpu_unit_runs))
@@ -319,8 +325,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"start-up: orchestrate.py process {r['process_s']:.2f} s (CPU "
                   f"{r['process_cpu_s']:.2f} s), loop {r['loop_s']:.2f} s, process / loop = "
                   f"{r['ratio']:.2f}")
-    if "controller" in res:
-        report_controller(res["controller"], cpu_unit)
+    for key in ("controller", "controller_numpy"):
+        if key in res:
+            report_controller(res[key], cpu_unit)
     if args.json:
         args.json.write_text(json.dumps(res, indent=1) + "\n")
     return 0

@@ -20,8 +20,12 @@
 #define NUMPY_MAX(a, b) (isnan(a) ? (a) : ((a) > (b) ? (a) : (b)))
 #define NUMPY_MIN(a, b) (isnan(a) ? (a) : ((a) < (b) ? (a) : (b)))
 
-/* raised with every change of the functions below (scv_qmm.kernels.VERSION) */
-int scv_kernels_version(void) { return 4; }
+/* the source's hash, given by scv_qmm.kernels.build; its loader ignores a library whose hash is
+ * not that of the _kernels.c beside it (a stale build) */
+#ifndef SCV_KERNELS_HASH
+#define SCV_KERNELS_HASH "unknown"
+#endif
+const char *scv_kernels_hash(void) { return SCV_KERNELS_HASH; }
 
 /* np.clip(x, lo, hi) for float64 (numpy's _NPY_CLIP: min(max(x, lo), hi), NaN kept). */
 static double clip(double x, double lo, double hi)

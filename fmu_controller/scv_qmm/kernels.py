@@ -25,6 +25,7 @@ Environment: ``SCV_QMM_KERNELS=0`` ignores the library (the numpy forms run).
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import os
 import shutil
 import subprocess
@@ -33,14 +34,17 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["LIB", "LIB_NAME", "SOURCE", "VERSION", "build", "load", "mv", "dot",
+__all__ = ["LIB", "LIB_NAME", "SOURCE", "build", "load", "source_hash", "mv", "dot",
            "RtContext", "SetsContext", "context"]
 
 SOURCE = Path(__file__).with_name("_kernels.c")
 LIB_NAME = "_kernels.so" if sys.platform != "win32" else "_kernels.dll"
-VERSION = 4
-"""``scv_kernels_version()`` this loader expects (a stale library is ignored); raised with
-every change of ``_kernels.c``'s functions."""
+def source_hash(path: Path = SOURCE) -> str:
+    """The first 16 hex digits of the SHA-256 of ``_kernels.c``: compiled into the library,
+    compared by :func:`load` (a library built from another source is ignored)."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
 CFLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-std=c99")
 
 
@@ -59,7 +63,8 @@ def build(dest: Path | None = None, cc: str | None = None) -> Path:
     out = dest / LIB_NAME
     tmp = dest / (LIB_NAME + ".tmp")
     # run in the source's folder with its bare name: no build path ends up in the library
-    proc = subprocess.run([cc, *CFLAGS, "-o", str(tmp.resolve()), SOURCE.name, "-lm"],
+    proc = subprocess.run([cc, *CFLAGS, f'-DSCV_KERNELS_HASH="{source_hash()}"', "-o",
+                           str(tmp.resolve()), SOURCE.name, "-lm"],
                           cwd=SOURCE.parent, capture_output=True, text=True)
     if proc.returncode != 0:
         tmp.unlink(missing_ok=True)
@@ -70,15 +75,16 @@ def build(dest: Path | None = None, cc: str | None = None) -> Path:
 
 def load(path: Path | None = None) -> ctypes.CDLL | None:
     """The library at ``path`` (default: next to this module) with its signatures declared,
-    or None when it is absent, does not load, or is of another version."""
+    or None when it is absent, does not load, or was built from another ``_kernels.c`` than
+    the one next to this module (a stale build)."""
     path = Path(path) if path is not None else SOURCE.with_name(LIB_NAME)
     if not path.is_file():
         return None
     p, d, i = ctypes.c_void_p, ctypes.c_double, ctypes.c_int
     try:
         lib = ctypes.CDLL(str(path))
-        lib.scv_kernels_version.restype = i
-        if lib.scv_kernels_version() != VERSION:
+        lib.scv_kernels_hash.restype = ctypes.c_char_p
+        if lib.scv_kernels_hash().decode("ascii") != source_hash():
             return None
         for name, args, res in (("scv_shape_values", (i, p, p, d, d, d, d, p, p, p, i, p, p), i),
                                 ("scv_root", (i, p, p), d),
@@ -88,7 +94,7 @@ def load(path: Path | None = None) -> ctypes.CDLL | None:
                                 ("scv_sets_contracts", (p, d, d), i)):
             fn = getattr(lib, name)
             fn.argtypes, fn.restype = args, res
-    except (OSError, AttributeError):
+    except (OSError, AttributeError, UnicodeDecodeError):
         return None
     return lib
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -166,15 +167,16 @@ def test_the_controller_is_bit_identical_with_and_without_the_library(lib, monke
         _closed_loop_digest(monkeypatch, None, mode)
 
 
-def test_a_missing_or_stale_library_is_ignored(tmp_path):
+def test_a_missing_foreign_or_stale_library_is_ignored(tmp_path):
     assert kernels.load(tmp_path / "absent.so") is None
     junk = tmp_path / kernels.LIB_NAME
     junk.write_bytes(b"not a shared library")
     assert kernels.load(junk) is None
+    # built from another source (an edited _kernels.c not rebuilt): its hash differs
     stale = tmp_path / "stale.c"
-    stale.write_text("int scv_kernels_version(void) { return -1; }\n")
+    stale.write_text('const char *scv_kernels_hash(void) { return "0123456789abcdef"; }\n')
     out = tmp_path / "stale.so"
-    import subprocess
     subprocess.run([shutil.which("cc") or shutil.which("gcc"), "-shared", "-fPIC", "-o",
                     str(out), str(stale)], check=True)
     assert kernels.load(out) is None
+    assert kernels.load(kernels.build(tmp_path)) is not None     # the current source: loads
