@@ -34,9 +34,12 @@ static double clip(double x, double lo, double hi)
     return NUMPY_MIN(t, hi);
 }
 
-/* numpy's pairwise_sum for a contiguous float64 run (n <= 128 in every use here, the general
- * recursion kept for completeness), then 0.0 + that as add.reduce does. */
-static double pairwise(const double *a, long n)
+/* numpy's pairwise_sum for a contiguous float64 run: sequential below 8 terms, eight partial
+ * sums up to 128, halves (at a multiple of 8) beyond; reduce_sum adds add.reduce's initial
+ * 0.0. The short cases are inline (every product here is shorter than 128 terms). */
+static double pairwise_long(const double *a, long n);
+
+static inline double pairwise(const double *a, long n)
 {
     if (n < 8) {
         double res = 0.;
@@ -57,12 +60,17 @@ static double pairwise(const double *a, long n)
             res += a[i];
         return res;
     }
+    return pairwise_long(a, n);
+}
+
+static double pairwise_long(const double *a, long n)
+{
     long n2 = n / 2;
     n2 -= n2 % 8;
     return pairwise(a, n2) + pairwise(a + n2, n - n2);
 }
 
-static double reduce_sum(const double *a, long n) { return 0.0 + pairwise(a, n); }
+static inline double reduce_sum(const double *a, long n) { return 0.0 + pairwise(a, n); }
 
 /* The closed-form box QP of every shape (RealtimeStrategy.shape_values from P on).
  *
@@ -182,7 +190,7 @@ double scv_root(int n, const double *y2, const double *lam)
  */
 
 /* y = M x, M (m x n) row-major: (M * x).sum(-1) */
-static void mv(const double *M, int m, int n, const double *x, double *y)
+static inline void mv(const double *M, int m, int n, const double *x, double *y)
 {
     double t[1024];
     for (int i = 0; i < m; i++) {
@@ -194,7 +202,7 @@ static void mv(const double *M, int m, int n, const double *x, double *y)
 }
 
 /* x . y: (x * y).sum() */
-static double dot(const double *x, const double *y, int n)
+static inline double dot(const double *x, const double *y, int n)
 {
     double t[1024];
     for (int c = 0; c < n; c++)
