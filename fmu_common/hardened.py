@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import base64
 import json
+import operator
 import os
 import sys
 import traceback
@@ -158,6 +159,10 @@ class HardenedSlave(Fmi2Slave):
                 var.start = spec.start
             self.register_variable(var)
             self._by_vr[var.value_reference] = spec
+        # the get/set fast paths (_get_fast, _set_fast): per FMI type, the value-reference
+        # lists seen before -> their attribute getter / their attribute names
+        self._readers: dict[str, dict[tuple, Callable[[Any], tuple]]] = {k: {} for k in _KINDS}
+        self._writers: dict[str, dict[tuple, tuple]] = {k: {} for k in _KINDS}
 
     @staticmethod
     def _initial(spec: VarSpec) -> Optional[Fmi2Initial]:
@@ -225,8 +230,12 @@ class HardenedSlave(Fmi2Slave):
             self.report("fmi2DoStep discarded: the model was not initialised successfully "
                         "(fmi2ExitInitializationMode reported why)", Fmi2Status.error)
             return False
-        reason = self._guard("doStep", lambda: self.on_step(current_time, step_size),
-                             default="error")
+        try:                  # _guard inline: no closure and one frame less per step
+            reason = self.on_step(current_time, step_size)
+        except Exception as exc:  # noqa: BLE001 - the point is to contain anything
+            tb = traceback.format_exc(limit=3)
+            self._fail(f"doStep failed: {type(exc).__name__}: {exc}\n{tb}")
+            reason = "error"
         if reason is not None:
             self._pending.clear()
             if reason != "error":
@@ -261,29 +270,91 @@ class HardenedSlave(Fmi2Slave):
 
         return self._guard(f"fmi2Get{kind}", read, default=[_PY_TYPES[kind]() for _ in vrs])
 
+    # The fast paths. pythonfmu passes a new list per FMI call, but an importer passes the
+    # same value references at every step: each distinct list is checked once (every value
+    # reference known and of this type; no String choices to check) and cached as an
+    # attribute getter / the attribute names. A list that fails that check, or any exception,
+    # goes to _get/_set, which redo the call with their checks, messages and defaults: the
+    # fast path has changed nothing by then (getattr and the conversions have no effect, a
+    # set assigns only after every value converted).
+    _CACHED_LISTS = 256
+    """Distinct value-reference lists kept per type and direction (then the cache restarts)."""
+
+    def _reader(self, kind: str, key: tuple) -> Optional[Callable[[Any], tuple]]:
+        specs = [self._by_vr.get(vr) for vr in key]
+        if any(spec is None or spec.kind != kind for spec in specs):
+            return None
+        names = [spec.name for spec in specs]
+        if len(names) > 1:
+            read = operator.attrgetter(*names)
+        elif names:
+            read = (lambda obj, one=operator.attrgetter(names[0]): (one(obj),))
+        else:
+            read = (lambda obj: ())
+        cache = self._readers[kind]
+        if len(cache) >= self._CACHED_LISTS:
+            cache.clear()
+        cache[key] = read
+        return read
+
+    def _writer(self, kind: str, key: tuple) -> Optional[tuple]:
+        specs = [self._by_vr.get(vr) for vr in key]
+        if any(spec is None or spec.kind != kind or spec.choices for spec in specs):
+            return None
+        names = tuple(spec.name for spec in specs)
+        cache = self._writers[kind]
+        if len(cache) >= self._CACHED_LISTS:
+            cache.clear()
+        cache[key] = names
+        return names
+
+    def _get_fast(self, kind: str, vrs: list) -> list:
+        key = tuple(vrs)
+        read = self._readers[kind].get(key) or self._reader(kind, key)
+        if read is not None:
+            try:
+                return list(map(_PY_TYPES[kind], read(self)))
+            except Exception:  # noqa: BLE001 - _get reports it
+                pass
+        return self._get(kind, vrs)
+
+    def _set_fast(self, kind: str, vrs: list, values: list) -> None:
+        key = tuple(vrs)
+        names = self._writers[kind].get(key) or self._writer(kind, key)
+        if names is not None:
+            try:
+                converted = list(map(_PY_TYPES[kind], values))
+            except Exception:  # noqa: BLE001 - _set reports it
+                pass
+            else:
+                for name, value in zip(names, converted):
+                    setattr(self, name, value)
+                return
+        self._set(kind, vrs, values)
+
     def set_real(self, vrs, values):
-        self._set("Real", vrs, values)
+        self._set_fast("Real", vrs, values)
 
     def set_integer(self, vrs, values):
-        self._set("Integer", vrs, values)
+        self._set_fast("Integer", vrs, values)
 
     def set_boolean(self, vrs, values):
-        self._set("Boolean", vrs, values)
+        self._set_fast("Boolean", vrs, values)
 
     def set_string(self, vrs, values):
-        self._set("String", vrs, values)
+        self._set("String", vrs, values)     # the choices are checked there
 
     def get_real(self, vrs):
-        return self._get("Real", vrs)
+        return self._get_fast("Real", vrs)
 
     def get_integer(self, vrs):
-        return self._get("Integer", vrs)
+        return self._get_fast("Integer", vrs)
 
     def get_boolean(self, vrs):
-        return self._get("Boolean", vrs)
+        return self._get_fast("Boolean", vrs)
 
     def get_string(self, vrs):
-        return self._get("String", vrs)
+        return self._get_fast("String", vrs)
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> dict:
