@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import operator
 
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
@@ -79,7 +78,6 @@ VARIABLES = (
 
 
 _REAL_OUTPUTS = tuple(v.name for v in VARIABLES if v.causality == "output" and v.kind == "Real")
-_real_outputs = operator.attrgetter(*_REAL_OUTPUTS)   # the values of all of them, in one call
 
 
 class SupercavPlant(Fmi2Slave):
@@ -136,23 +134,25 @@ class SupercavPlant(Fmi2Slave):
         # u and h are not checked here: the shim refused non-finite or out-of-range inputs at
         # fmi2SetReal and h <= 0 at fmi2DoStep, and the core checks them again (the only check
         # where no shim is in front: pythonfmu's win64 binary, docs/fmi-import.md#windows)
-        self._report_substep(h)
+        if h != self._h_checked and not self._substep_reported:
+            self._report_substep(h)
         try:
             self._sim.step(u=(self.delta_f, self.delta_c), h=h)
         except scv_plant.PlantError as exc:
             return str(exc)
-        self._publish()
-        if not all(map(math.isfinite, _real_outputs(self))):   # never a NaN/inf output with fmi2OK
+        # never a NaN/inf output with fmi2OK (the published values; contact is an int)
+        if not all(map(math.isfinite, self._publish())):
             bad = [n for n in _REAL_OUTPUTS if not math.isfinite(getattr(self, n))]
             return (f"t={t + h:.6g}: outputs {', '.join(bad)} are not finite (the state left "
                     "the model's range); the step is discarded")
         return None
 
-    def _publish(self) -> None:
-        o = self._sim.outputs()
-        self.z, self.w, self.theta, self.q = o.z, o.w, o.theta, o.q
-        self.F_p, self.contact, self.pi1, self.pi3 = o.F_p, int(o.contact), o.pi1, o.pi3
-        self.h_imm, self.alpha, self.Delta, self.Rc, self.dRc = o.h_imm, o.alpha, o.Delta, o.Rc, o.dRc
+    def _publish(self) -> tuple:
+        """Set the output variables from the core; returns their values (contact included)."""
+        v = self._sim.output_values()[:13]   # PlantOutputs' order, without the delayed values
+        (self.z, self.w, self.theta, self.q, self.F_p, self.contact, self.pi1, self.pi3,
+         self.h_imm, self.alpha, self.Rc, self.dRc, self.Delta) = v
+        return v
 
     def core_state(self) -> bytes:
         return self._sim.get_state()

@@ -36,6 +36,8 @@ from .state import Snapshot, config_vector, pack, unpack
 
 __all__ = ["PlantOutputs", "PlantSimulator", "MAX_SUBSTEPS"]
 
+fmax_reduce = np.fmax.reduce
+
 MAX_SUBSTEPS = 1_000_000
 """Largest number of internal steps one ``step`` call may take (guards against absurd ``h``)."""
 
@@ -155,6 +157,7 @@ class PlantSimulator:
         self._tau = p.tau
         self._chunks: dict[tuple[int, float], LinearChunk] = {}
         self._grids: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._plan: tuple = (None, None)   # the last step's _step_plan
         self._out_windows: dict[float, UniformWindow] = {}
         self.reset()
 
@@ -243,25 +246,18 @@ class PlantSimulator:
             If the state became nonfinite; the state before the step is kept.
         """
         uf, uc, h = self._check_input(u, h)
-        n = substep_count(h, self.dt)
-        if n > MAX_SUBSTEPS:
-            raise InputError(f"h = {h!r} s needs {n} internal steps of at most dt = {self.dt!r} s "
-                             f"(limit {MAX_SUBSTEPS}); use a shorter communication step")
-        dts = h / n
+        plan = self._plan
+        if plan[0] != h or plan[1] != self.dt:
+            plan = self._step_plan(h)
+        _, _, n, dts, m_max, knot_offsets, query_offsets = plan
         t_s = self.time
         if h == self._h:
             anchor, k_new = self._t_anchor, self._k + 1
         else:
             anchor, k_new = t_s, 1
-        grid = self._grids.get(n)
-        if grid is None:
-            if len(self._grids) > 16:
-                self._grids.clear()
-            grid = self._grids[n] = (np.arange(1, n + 1, dtype=float),
-                                     np.arange(2 * n + 1, dtype=float))
-        knots = t_s + dts * grid[0]
+        knots = t_s + knot_offsets            # t_s + dts * (1..n)
         knots[-1] = anchor + k_new * h
-        queries = (t_s - self._tau) + (0.5 * dts) * grid[1]
+        queries = (t_s - self._tau) + query_offsets   # t_s - tau + dts/2 * (0..2n)
         c = self._c
         b11, b12, b21, b22 = c.b
         cw, cq = b11 * uf + b12 * uc + c.g1, b21 * uf + b22 * uc + c.g2
@@ -271,7 +267,6 @@ class PlantSimulator:
         saved = (self.n_linear, self.n_contact, self._uni_t, self._uni_dts)
         if dts != self._uni_dts:
             self._uni_t, self._uni_dts = t_s, dts
-        m_max = max(1, int(self._tau / dts + 1e-9))
         x = self._x
         with np.errstate(all="ignore"):
             try:
@@ -296,6 +291,25 @@ class PlantSimulator:
             raise PlantError(f"state became nonfinite during the step from t = {t_s!r} s with "
                              f"u = ({uf!r}, {uc!r}) rad, h = {h!r} s; state kept at t = {t_s!r} s")
         self._x, self._t_anchor, self._h, self._k = x, anchor, h, k_new
+
+    def _step_plan(self, h: float) -> tuple:
+        """What a step of ``h`` needs besides the time: ``(h, dt, n, dts, m_max, dts * (1..n),
+        dts/2 * (0..2n))``, computed once per ``h`` (the products are the ones the knot and
+        query times add to the step's start, so the times are the same floats)."""
+        n = substep_count(h, self.dt)
+        if n > MAX_SUBSTEPS:
+            raise InputError(f"h = {h!r} s needs {n} internal steps of at most dt = {self.dt!r} s "
+                             f"(limit {MAX_SUBSTEPS}); use a shorter communication step")
+        dts = h / n
+        grid = self._grids.get(n)
+        if grid is None:
+            if len(self._grids) > 16:
+                self._grids.clear()
+            grid = self._grids[n] = (np.arange(1, n + 1, dtype=float),
+                                     np.arange(2 * n + 1, dtype=float))
+        self._plan = (h, self.dt, n, dts, max(1, int(self._tau / dts + 1e-9)), dts * grid[0],
+                      (0.5 * dts) * grid[1])
+        return self._plan
 
     def _chunk(self, m: int, dts: float) -> LinearChunk:
         lc = self._chunks.get((m, dts))
@@ -340,11 +354,12 @@ class PlantSimulator:
         else:
             q = queries[2 * i:2 * (i + m) + 1]
             S = S - buf.interp_z(q)[lc.stage_time]
-        bad = np.abs(S) >= c.gap - CONTACT_MARGIN
-        if not bad.any():
+        absS, limit = np.abs(S), c.gap - CONTACT_MARGIN
+        if not fmax_reduce(absS) >= limit:    # no |S| >= limit (fmax skips NaN, as >= does)
             self._write(knots[i:i + m], X[:, :3], D, i > 0)
             self.n_linear += 1
             return tuple(X[-1].tolist())
+        bad = absS >= limit
         ks = int(bad.argmax()) // 4
         delayed = (lc.window.W @ win)[2 * ks:] if i0 >= 0 else buf.interp(q[2 * ks:])
         if ks:
@@ -376,12 +391,15 @@ class PlantSimulator:
 
     def outputs(self) -> PlantOutputs:
         """Outputs at the current time with the current delayed values (never NaN)."""
+        return PlantOutputs(*self.output_values())
+
+    def output_values(self) -> tuple:
+        """The fields of :meth:`outputs` as a plain tuple, in :class:`PlantOutputs`' field order
+        (``z, w, theta, q, F_p, contact, pi1, pi3, h_imm, alpha, Rc, dRc, Delta, z_delayed,
+        w_delayed, theta_delayed``); no object built, for a caller reading them every step."""
         c, x = self._c, self._x
         xd = self.delayed()
         pl = planing(x, xd, self.p, self._force)
         pi1, pi3 = scheduling(x, xd, self.p, self._force)
-        return PlantOutputs(
-            z=x[0], w=x[1], theta=x[2], q=x[3], F_p=pl.F_p, contact=int(pl.contact), pi1=pi1,
-            pi3=pi3, h_imm=pl.h_imm, alpha=pl.alpha, Rc=c.Rc, dRc=c.dRc, Delta=pl.Delta,
-            z_delayed=xd[0], w_delayed=xd[1], theta_delayed=xd[2],
-        )
+        return (x[0], x[1], x[2], x[3], pl.F_p, int(pl.contact), pi1, pi3, pl.h_imm, pl.alpha,
+                c.Rc, c.dRc, pl.Delta, xd[0], xd[1], xd[2])
