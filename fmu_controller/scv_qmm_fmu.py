@@ -107,6 +107,8 @@ VARIABLES = (
 
 
 _REAL_OUTPUTS = tuple(v.name for v in VARIABLES if v.causality == "output" and v.kind == "Real")
+assert _REAL_OUTPUTS == ("delta_f", "delta_c", "gamma", "solve_time", "z_ref_applied", "pi1",
+                         "pi3", "aug_level"), "QMMController.on_step publishes them in this order"
 
 
 class QMMController(Fmi2Slave):
@@ -125,6 +127,7 @@ class QMMController(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._ctl = None
+        self._h_ok = None    # (h, Ts) of the last communication step accepted
 
     def _own_data(self):
         """Context reading the core's tables from this instance's resources, not the module's."""
@@ -148,6 +151,7 @@ class QMMController(Fmi2Slave):
             return [str(exc)]
         for w in caught:                     # to the FMU logger (and the importer's log file)
             self.report(f"warning: {w.message}", Fmi2Status.warning)
+        self._h_ok = None
         self._publish_initial()
         return []
 
@@ -160,18 +164,21 @@ class QMMController(Fmi2Slave):
         self.aug_level = -1.0
 
     def on_step(self, t: float, h: float):
-        if not math.isclose(h, self.Ts, rel_tol=1e-9, abs_tol=1e-12):
-            return (f"communication step {h} s differs from the sample time Ts = {self.Ts} s; "
-                    f"this controller computes exactly one sample per doStep")
+        if (h, self.Ts) != self._h_ok:   # else the step accepted last time: checked then
+            if not math.isclose(h, self.Ts, rel_tol=1e-9, abs_tol=1e-12):
+                return (f"communication step {h} s differs from the sample time Ts = {self.Ts} "
+                        f"s; this controller computes exactly one sample per doStep")
+            self._h_ok = (h, self.Ts)
         pi = (self.pi1_in, self.pi3_in) if self.scheduling == "input" else None
         r = self._ctl.step(t, x_meas=(self.z, self.w, self.theta, self.q), z_ref=self.z_ref, pi=pi)
-        self.delta_f, self.delta_c = float(r.u[0]), float(r.u[1])
-        self.gamma, self.solve_time, self.status = float(r.gamma), float(r.solve_time), int(r.status)
-        self.z_ref_applied, self.governed = float(r.z_ref_applied), bool(r.governed)
-        self.pi1, self.pi3 = float(r.pi[0]), float(r.pi[1])
-        self.aug_level = float(r.aug_level)
-        bad = [n for n in _REAL_OUTPUTS if not math.isfinite(getattr(self, n))]
-        if bad:                      # never a NaN/inf output with fmi2OK
+        u, p = r.u, r.pi
+        reals = (float(u[0]), float(u[1]), float(r.gamma), float(r.solve_time),
+                 float(r.z_ref_applied), float(p[0]), float(p[1]), float(r.aug_level))
+        (self.delta_f, self.delta_c, self.gamma, self.solve_time, self.z_ref_applied,
+         self.pi1, self.pi3, self.aug_level) = reals          # the order of _REAL_OUTPUTS
+        self.status, self.governed = int(r.status), bool(r.governed)
+        if not all(map(math.isfinite, reals)):   # never a NaN/inf output with fmi2OK
+            bad = [n for n, v in zip(_REAL_OUTPUTS, reals) if not math.isfinite(v)]
             return f"t={t:.3f}: outputs {', '.join(bad)} are not finite; the sample is discarded"
         for warn, msg in self._ctl.pop_notices():
             if warn:
