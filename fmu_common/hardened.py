@@ -28,6 +28,7 @@ nothing but the standard library and pythonfmu, and is importable and testable i
 from __future__ import annotations
 
 import base64
+import itertools
 import json
 import operator
 import os
@@ -124,6 +125,47 @@ _KINDS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 _PY_TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 
+def _fast_get(kind: str) -> Callable:
+    """``get_<kind>`` of :class:`HardenedSlave`: the cached fast path, else ``_get``."""
+    convert = _PY_TYPES[kind]
+
+    def get(self: "HardenedSlave", vrs: list) -> list:
+        key = tuple(vrs)
+        read = self._readers[kind].get(key) or self._reader(kind, key)
+        if read is not None:
+            getter, single = read
+            try:
+                return [convert(getter(self))] if single else list(map(convert, getter(self)))
+            except Exception:  # noqa: BLE001 - _get reports it
+                pass
+        return self._get(kind, vrs)
+
+    get.__name__ = get.__qualname__ = f"get_{kind.lower()}"
+    return get
+
+
+def _fast_set(kind: str) -> Callable:
+    """``set_<kind>`` of :class:`HardenedSlave`: the cached fast path, else ``_set``."""
+    convert = _PY_TYPES[kind]
+
+    def set_(self: "HardenedSlave", vrs: list, values: list) -> None:
+        key = tuple(vrs)
+        names = self._writers[kind].get(key) or self._writer(kind, key)
+        if names is not None:
+            try:
+                converted = list(map(convert, values))
+            except Exception:  # noqa: BLE001 - _set reports it
+                pass
+            else:
+                for name, value in zip(names, converted):
+                    setattr(self, name, value)
+                return
+        self._set(kind, vrs, values)
+
+    set_.__name__ = set_.__qualname__ = f"set_{kind.lower()}"
+    return set_
+
+
 class HardenedSlave(Fmi2Slave):
     """Base class of the project's FMU adapters: variables declared once, failures contained.
 
@@ -159,10 +201,14 @@ class HardenedSlave(Fmi2Slave):
                 var.start = spec.start
             self.register_variable(var)
             self._by_vr[var.value_reference] = spec
-        # the get/set fast paths (_get_fast, _set_fast): per FMI type, the value-reference
+        # the get/set fast paths (_fast_get, _fast_set): per FMI type, the value-reference
         # lists seen before -> their attribute getter / their attribute names
-        self._readers: dict[str, dict[tuple, Callable[[Any], tuple]]] = {k: {} for k in _KINDS}
+        self._readers: dict[str, dict[tuple, tuple]] = {k: {} for k in _KINDS}
         self._writers: dict[str, dict[tuple, tuple]] = {k: {} for k in _KINDS}
+        # pythonfmu's binary calls _get_log_queue() after every FMI call to forward the
+        # messages; the list is never rebound, so a C-level callable returning it spares a
+        # Python frame per call
+        self._get_log_queue = itertools.repeat(self.log_queue).__next__
 
     @staticmethod
     def _initial(spec: VarSpec) -> Optional[Fmi2Initial]:
@@ -280,17 +326,15 @@ class HardenedSlave(Fmi2Slave):
     _CACHED_LISTS = 256
     """Distinct value-reference lists kept per type and direction (then the cache restarts)."""
 
-    def _reader(self, kind: str, key: tuple) -> Optional[Callable[[Any], tuple]]:
+    def _reader(self, kind: str, key: tuple) -> Optional[tuple[Callable[[Any], Any], bool]]:
+        """``(getter, single)``: ``getter(self)`` is the value (``single``) or the tuple of
+        values of the value references ``key``; None when one is unknown or of another type."""
         specs = [self._by_vr.get(vr) for vr in key]
         if any(spec is None or spec.kind != kind for spec in specs):
             return None
         names = [spec.name for spec in specs]
-        if len(names) > 1:
-            read = operator.attrgetter(*names)
-        elif names:
-            read = (lambda obj, one=operator.attrgetter(names[0]): (one(obj),))
-        else:
-            read = (lambda obj: ())
+        read = (operator.attrgetter(*names), len(names) == 1) if names else \
+            ((lambda obj: ()), False)
         cache = self._readers[kind]
         if len(cache) >= self._CACHED_LISTS:
             cache.clear()
@@ -308,53 +352,16 @@ class HardenedSlave(Fmi2Slave):
         cache[key] = names
         return names
 
-    def _get_fast(self, kind: str, vrs: list) -> list:
-        key = tuple(vrs)
-        read = self._readers[kind].get(key) or self._reader(kind, key)
-        if read is not None:
-            try:
-                return list(map(_PY_TYPES[kind], read(self)))
-            except Exception:  # noqa: BLE001 - _get reports it
-                pass
-        return self._get(kind, vrs)
-
-    def _set_fast(self, kind: str, vrs: list, values: list) -> None:
-        key = tuple(vrs)
-        names = self._writers[kind].get(key) or self._writer(kind, key)
-        if names is not None:
-            try:
-                converted = list(map(_PY_TYPES[kind], values))
-            except Exception:  # noqa: BLE001 - _set reports it
-                pass
-            else:
-                for name, value in zip(names, converted):
-                    setattr(self, name, value)
-                return
-        self._set(kind, vrs, values)
-
-    def set_real(self, vrs, values):
-        self._set_fast("Real", vrs, values)
-
-    def set_integer(self, vrs, values):
-        self._set_fast("Integer", vrs, values)
-
-    def set_boolean(self, vrs, values):
-        self._set_fast("Boolean", vrs, values)
+    get_real = _fast_get("Real")
+    get_integer = _fast_get("Integer")
+    get_boolean = _fast_get("Boolean")
+    get_string = _fast_get("String")
+    set_real = _fast_set("Real")
+    set_integer = _fast_set("Integer")
+    set_boolean = _fast_set("Boolean")
 
     def set_string(self, vrs, values):
         self._set("String", vrs, values)     # the choices are checked there
-
-    def get_real(self, vrs):
-        return self._get_fast("Real", vrs)
-
-    def get_integer(self, vrs):
-        return self._get_fast("Integer", vrs)
-
-    def get_boolean(self, vrs):
-        return self._get_fast("Boolean", vrs)
-
-    def get_string(self, vrs):
-        return self._get_fast("String", vrs)
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> dict:
