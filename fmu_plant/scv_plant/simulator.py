@@ -166,7 +166,9 @@ class PlantSimulator:
         """Back to ``t0``, ``x0`` and the constant pre-history (parameters unchanged)."""
         self._t_anchor, self._h, self._k = self.t0, 0.0, 0
         self._x: tuple[float, float, float, float] = tuple(self.x0.tolist())  # type: ignore
-        cap = 2 * int(self.p.tau / self.dt) + 64
+        # room for many steps beyond the delay window: the buffer drops the knots no query
+        # needs only when it is full (a copy of the window), about every 25 steps of 8 ms
+        cap = 8 * int(self.p.tau / self.dt) + 64
         self._buf = DelayBuffer(self.t0, self.x0[:3], capacity=cap)
         self.n_linear = 0
         """Chunks advanced entirely by the linear (contact-free) map."""
