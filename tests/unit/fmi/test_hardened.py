@@ -90,6 +90,43 @@ def test_unknown_or_mistyped_value_references_are_logged_errors_not_exceptions(s
     assert slave.do_step(0.0, 0.1) is True
 
 
+def test_the_cached_get_set_paths_answer_as_the_checked_ones(slave):
+    """A list of value references is checked once and cached; a list that would fail, or a
+    value that does not convert, still gets the checked path's error and default."""
+    u, x, n = _vr(slave, "u"), _vr(slave, "x"), _vr(slave, "n")
+    for _ in range(3):                               # first call fills the cache, then cached
+        slave.set_real([u], [2])
+        assert slave.get_real([u, x]) == [2.0, 0.0] and type(slave.u) is float
+        assert slave.get_real([x]) == [0.0] and slave.get_integer([n]) == [0]
+        assert slave.get_real([]) == []
+    assert _errors(slave) == []
+    assert slave.get_real([u, n]) == [0.0, 0.0]      # n is an Integer: refused, defaults
+    assert any("'n' is a Integer, not a Real" in m for m in _errors(slave))
+    slave.set_real([u, x], [5.0, "not a number"])    # the checked path's outcome (below)
+    assert any("fmi2SetReal failed: ValueError" in m for m in _errors(slave))
+    assert slave.u == 5.0 and slave.x == 0.0
+    slave.set_string([_vr(slave, "law")], ["cubic"])  # choices: always the checked path
+    assert slave.law == "linear"
+    slave.u = None                                   # a value that does not convert
+    assert slave.get_real([u]) == [0.0]
+    assert any("fmi2GetReal failed: TypeError" in m for m in _errors(slave))
+
+
+def test_the_cache_of_value_reference_lists_is_bounded(slave):
+    u, x = _vr(slave, "u"), _vr(slave, "x")
+    slave.u, slave.x = 1.0, 2.0
+    for i in range(3 * slave._CACHED_LISTS):         # distinct lists: the cache restarts
+        assert slave.get_real([u] * (i % 7) + [x]) == [1.0] * (i % 7) + [2.0]
+    assert len(slave._readers["Real"]) <= slave._CACHED_LISTS
+    assert _errors(slave) == []
+
+
+def test_the_log_queue_pythonfmu_reads_is_the_instances(slave):
+    assert slave._get_log_queue() is slave.log_queue
+    slave.report("hello")
+    assert [m.msg for m in slave._get_log_queue()][-1] == "[c] hello"
+
+
 def test_an_exception_in_the_core_is_contained_and_the_step_discarded(slave):
     slave.raise_in_step = True
     assert slave.do_step(0.0, 0.1) is False          # pythonfmu: fmi2Discard, not fmi2Fatal

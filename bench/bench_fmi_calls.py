@@ -1,0 +1,122 @@
+"""Cost of the FMI calls a master makes per co-simulation step, one call at a time, in units.
+
+The master of ``orchestrate.py`` makes, per step of ``scenarios/paper_nominal.yaml``, six get
+calls and two set calls (docs/orchestrator.md, *The loop's data movement*) besides the two
+doSteps. This bench times those calls alone on the built FMUs, the way the master makes them
+(ctypes straight into preallocated arrays, ``orchestrator.fmu.FmpySlave._raw``): each call
+``--number`` times in a row, the best of ``--repeat`` batches, so the figure is the call's
+cost without the other processes of a shared machine (the best batch) and without the cache
+misses of a real loop, where the FMUs' own work between the calls evicts it (bench_step.py
+shows the calls in the loop). Unit: one 16x16 ``np.linalg.eigvalsh`` timed in this process
+(the unit of bench_step.py), wall clock.
+
+Printed per FMU: fmi2GetReal of all its Real outputs (plus the unconnected inputs the
+recorder reads, for the controller), fmi2GetInteger / fmi2GetBoolean of one value,
+fmi2SetReal of its connected inputs, and the sum per step as the master makes them.
+
+Usage::
+
+    .venv/bin/python bench/bench_fmi_calls.py [--fmu-dir build/fmus] [--number 2000] [--repeat 7]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import timeit
+from ctypes import POINTER, c_double, c_int
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from bench_step import measure_unit  # noqa: E402
+
+#: (FMU, calls per step): (label, FMI type, variable names, direction)
+CALLS = {
+    "SupercavPlant": [
+        ("get Real (12 outputs)", "Real",
+         ("z", "w", "theta", "q", "F_p", "pi1", "pi3", "h_imm", "alpha", "Delta", "Rc", "dRc"),
+         "Get"),
+        ("get Integer (contact)", "Integer", ("contact",), "Get"),
+        ("set Real (delta_f, delta_c)", "Real", ("delta_f", "delta_c"), "Set"),
+    ],
+    "QMMController": [
+        ("get Real (11: outputs, z_ref, pi*_in)", "Real",
+         ("delta_f", "delta_c", "gamma", "solve_time", "z_ref_applied", "pi1", "pi3",
+          "aug_level", "z_ref", "pi1_in", "pi3_in"), "Get"),
+        ("get Real (delta_f, delta_c: fresh)", "Real", ("delta_f", "delta_c"), "Get"),
+        ("get Integer (status)", "Integer", ("status",), "Get"),
+        ("get Boolean (governed)", "Boolean", ("governed",), "Get"),
+        ("set Real (z, w, theta, q)", "Real", ("z", "w", "theta", "q"), "Set"),
+    ],
+}
+
+
+def time_calls(fmu_dir: Path, number: int, repeat: int) -> dict[str, list[tuple[str, float]]]:
+    """Best per-call wall time [s] of each call of :data:`CALLS`, per FMU."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave, fmi2ValueReference
+    out: dict[str, list[tuple[str, float]]] = {}
+    for model, calls in CALLS.items():
+        path = fmu_dir / f"{model}.fmu"
+        md = read_model_description(str(path))
+        refs = {v.name: v.valueReference for v in md.modelVariables}
+        slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName=model)
+        slave.instantiate(loggingOn=False)
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        slave.doStep(0.0, 0.008)
+        rows = []
+        for label, vtype, names, direction in calls:
+            n = len(names)
+            vrs = (fmi2ValueReference * n)(*[refs[x] for x in names])
+            buf = np.zeros(n, dtype=np.float64 if vtype == "Real" else np.intc)
+            if direction == "Set":
+                slave.getReal(list(vrs))
+                buf[:] = slave.getReal(list(vrs))
+            ptr = buf.ctypes.data_as(POINTER(c_double if vtype == "Real" else c_int))
+            fun = getattr(slave.dll, f"fmi2{direction}{vtype}")
+            comp = slave.component
+            assert fun(comp, vrs, n, ptr) == 0, f"{model}: {label} failed"
+
+            def call(fun=fun, comp=comp, vrs=vrs, n=n, ptr=ptr):
+                fun(comp, vrs, n, ptr)
+            best = min(timeit.repeat(call, number=number, repeat=repeat)) / number
+            rows.append((label, best))
+        out[model] = rows
+        slave.terminate()
+        slave.freeInstance()
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--fmu-dir", type=Path, default=ROOT / "build" / "fmus")
+    p.add_argument("--number", type=int, default=2000)
+    p.add_argument("--repeat", type=int, default=7)
+    args = p.parse_args(argv)
+    load0 = "%.2f %.2f %.2f" % os.getloadavg()
+    units = measure_unit()
+    res = time_calls(args.fmu_dir, args.number, args.repeat)
+    units += measure_unit()
+    unit = float(np.median(units))
+    print(f"FMUs {args.fmu_dir}; load average {load0} at start, "
+          f"{'%.2f %.2f %.2f' % os.getloadavg()} at end; unit {unit * 1e6:.2f} us")
+    total = 0.0
+    for model, rows in res.items():
+        for label, sec in rows:
+            total += sec
+            print(f"  {model:14s} {label:40s} {sec / unit:6.3f} units = {sec * 1e6:6.2f} us")
+    print(f"  the master's 6 gets + 2 sets per step: {total / unit:.2f} units = "
+          f"{total * 1e6:.1f} us (best batches)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
