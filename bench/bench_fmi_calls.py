@@ -8,7 +8,8 @@ doSteps. This bench times those calls alone on the built FMUs, the way the maste
 cost without the other processes of a shared machine (the best batch) and without the cache
 misses of a real loop, where the FMUs' own work between the calls evicts it (bench_step.py
 shows the calls in the loop). Unit: one 16x16 ``np.linalg.eigvalsh`` timed in this process
-(the unit of bench_step.py), wall clock.
+(the unit of bench_step.py), in wall clock and in thread CPU time (the steadier of the two
+on a loaded machine).
 
 Printed per FMU: fmi2GetReal of all its Real outputs (plus the unconnected inputs the
 recorder reads, for the controller), fmi2GetInteger / fmi2GetBoolean of one value,
@@ -23,6 +24,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 import timeit
 from ctypes import POINTER, c_double, c_int
 from pathlib import Path
@@ -56,8 +58,9 @@ CALLS = {
 }
 
 
-def time_calls(fmu_dir: Path, number: int, repeat: int) -> dict[str, list[tuple[str, float]]]:
-    """Best per-call wall time [s] of each call of :data:`CALLS`, per FMU."""
+def time_calls(fmu_dir: Path, number: int, repeat: int
+               ) -> dict[str, list[tuple[str, float, float]]]:
+    """Best per-call wall and thread CPU time [s] of each call of :data:`CALLS`, per FMU."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave, fmi2ValueReference
     out: dict[str, list[tuple[str, float]]] = {}
@@ -88,7 +91,9 @@ def time_calls(fmu_dir: Path, number: int, repeat: int) -> dict[str, list[tuple[
             def call(fun=fun, comp=comp, vrs=vrs, n=n, ptr=ptr):
                 fun(comp, vrs, n, ptr)
             best = min(timeit.repeat(call, number=number, repeat=repeat)) / number
-            rows.append((label, best))
+            best_cpu = min(timeit.repeat(call, timer=time.thread_time, number=number,
+                                         repeat=repeat)) / number
+            rows.append((label, best, best_cpu))
         out[model] = rows
         slave.terminate()
         slave.freeInstance()
@@ -102,19 +107,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeat", type=int, default=7)
     args = p.parse_args(argv)
     load0 = "%.2f %.2f %.2f" % os.getloadavg()
-    units = measure_unit()
+    units, cpu_units = measure_unit(), measure_unit(clock=time.thread_time)
     res = time_calls(args.fmu_dir, args.number, args.repeat)
     units += measure_unit()
-    unit = float(np.median(units))
+    cpu_units += measure_unit(clock=time.thread_time)
+    unit, cpu_unit = float(np.median(units)), float(np.median(cpu_units))
     print(f"FMUs {args.fmu_dir}; load average {load0} at start, "
-          f"{'%.2f %.2f %.2f' % os.getloadavg()} at end; unit {unit * 1e6:.2f} us")
-    total = 0.0
+          f"{'%.2f %.2f %.2f' % os.getloadavg()} at end; unit {unit * 1e6:.2f} us wall, "
+          f"{cpu_unit * 1e6:.2f} us thread CPU")
+    total = total_cpu = 0.0
     for model, rows in res.items():
-        for label, sec in rows:
-            total += sec
-            print(f"  {model:14s} {label:40s} {sec / unit:6.3f} units = {sec * 1e6:6.2f} us")
+        for label, sec, cpu in rows:
+            total, total_cpu = total + sec, total_cpu + cpu
+            print(f"  {model:14s} {label:40s} {sec / unit:6.3f} units = {sec * 1e6:6.2f} us"
+                  f" wall; {cpu / cpu_unit:6.3f} CPU units")
     print(f"  the master's 6 gets + 2 sets per step: {total / unit:.2f} units = "
-          f"{total * 1e6:.1f} us (best batches)")
+          f"{total * 1e6:.1f} us wall, {total_cpu / cpu_unit:.2f} CPU units = "
+          f"{total_cpu * 1e6:.1f} us thread CPU (best batches)")
     return 0
 
 
