@@ -28,7 +28,9 @@ nothing but the standard library and pythonfmu, and is importable and testable i
 from __future__ import annotations
 
 import base64
+import itertools
 import json
+import operator
 import os
 import sys
 import traceback
@@ -123,6 +125,47 @@ _KINDS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 _PY_TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 
+def _fast_get(kind: str) -> Callable:
+    """``get_<kind>`` of :class:`HardenedSlave`: the cached fast path, else ``_get``."""
+    convert = _PY_TYPES[kind]
+
+    def get(self: "HardenedSlave", vrs: list) -> list:
+        key = tuple(vrs)
+        read = self._readers[kind].get(key) or self._reader(kind, key)
+        if read is not None:
+            getter, single = read
+            try:
+                return [convert(getter(self))] if single else list(map(convert, getter(self)))
+            except Exception:  # noqa: BLE001 - _get reports it
+                pass
+        return self._get(kind, vrs)
+
+    get.__name__ = get.__qualname__ = f"get_{kind.lower()}"
+    return get
+
+
+def _fast_set(kind: str) -> Callable:
+    """``set_<kind>`` of :class:`HardenedSlave`: the cached fast path, else ``_set``."""
+    convert = _PY_TYPES[kind]
+
+    def set_(self: "HardenedSlave", vrs: list, values: list) -> None:
+        key = tuple(vrs)
+        names = self._writers[kind].get(key) or self._writer(kind, key)
+        if names is not None:
+            try:
+                converted = list(map(convert, values))
+            except Exception:  # noqa: BLE001 - _set reports it
+                pass
+            else:
+                for name, value in zip(names, converted):
+                    setattr(self, name, value)
+                return
+        self._set(kind, vrs, values)
+
+    set_.__name__ = set_.__qualname__ = f"set_{kind.lower()}"
+    return set_
+
+
 class HardenedSlave(Fmi2Slave):
     """Base class of the project's FMU adapters: variables declared once, failures contained.
 
@@ -158,6 +201,14 @@ class HardenedSlave(Fmi2Slave):
                 var.start = spec.start
             self.register_variable(var)
             self._by_vr[var.value_reference] = spec
+        # the get/set fast paths (_fast_get, _fast_set): per FMI type, the value-reference
+        # lists seen before -> their attribute getter / their attribute names
+        self._readers: dict[str, dict[tuple, tuple]] = {k: {} for k in _KINDS}
+        self._writers: dict[str, dict[tuple, tuple]] = {k: {} for k in _KINDS}
+        # pythonfmu's binary calls _get_log_queue() after every FMI call to forward the
+        # messages; the list is never rebound, so a C-level callable returning it spares a
+        # Python frame per call
+        self._get_log_queue = itertools.repeat(self.log_queue).__next__
 
     @staticmethod
     def _initial(spec: VarSpec) -> Optional[Fmi2Initial]:
@@ -225,8 +276,12 @@ class HardenedSlave(Fmi2Slave):
             self.report("fmi2DoStep discarded: the model was not initialised successfully "
                         "(fmi2ExitInitializationMode reported why)", Fmi2Status.error)
             return False
-        reason = self._guard("doStep", lambda: self.on_step(current_time, step_size),
-                             default="error")
+        try:                  # _guard inline: no closure and one frame less per step
+            reason = self.on_step(current_time, step_size)
+        except Exception as exc:  # noqa: BLE001 - the point is to contain anything
+            tb = traceback.format_exc(limit=3)
+            self._fail(f"doStep failed: {type(exc).__name__}: {exc}\n{tb}")
+            reason = "error"
         if reason is not None:
             self._pending.clear()
             if reason != "error":
@@ -261,29 +316,52 @@ class HardenedSlave(Fmi2Slave):
 
         return self._guard(f"fmi2Get{kind}", read, default=[_PY_TYPES[kind]() for _ in vrs])
 
-    def set_real(self, vrs, values):
-        self._set("Real", vrs, values)
+    # The fast paths. pythonfmu passes a new list per FMI call, but an importer passes the
+    # same value references at every step: each distinct list is checked once (every value
+    # reference known and of this type; no String choices to check) and cached as an
+    # attribute getter / the attribute names. A list that fails that check, or any exception,
+    # goes to _get/_set, which redo the call with their checks, messages and defaults: the
+    # fast path has changed nothing by then (getattr and the conversions have no effect, a
+    # set assigns only after every value converted).
+    _CACHED_LISTS = 256
+    """Distinct value-reference lists kept per type and direction (then the cache restarts)."""
 
-    def set_integer(self, vrs, values):
-        self._set("Integer", vrs, values)
+    def _reader(self, kind: str, key: tuple) -> Optional[tuple[Callable[[Any], Any], bool]]:
+        """``(getter, single)``: ``getter(self)`` is the value (``single``) or the tuple of
+        values of the value references ``key``; None when one is unknown or of another type."""
+        specs = [self._by_vr.get(vr) for vr in key]
+        if any(spec is None or spec.kind != kind for spec in specs):
+            return None
+        names = [spec.name for spec in specs]
+        read = (operator.attrgetter(*names), len(names) == 1) if names else \
+            ((lambda obj: ()), False)
+        cache = self._readers[kind]
+        if len(cache) >= self._CACHED_LISTS:
+            cache.clear()
+        cache[key] = read
+        return read
 
-    def set_boolean(self, vrs, values):
-        self._set("Boolean", vrs, values)
+    def _writer(self, kind: str, key: tuple) -> Optional[tuple]:
+        specs = [self._by_vr.get(vr) for vr in key]
+        if any(spec is None or spec.kind != kind or spec.choices for spec in specs):
+            return None
+        names = tuple(spec.name for spec in specs)
+        cache = self._writers[kind]
+        if len(cache) >= self._CACHED_LISTS:
+            cache.clear()
+        cache[key] = names
+        return names
+
+    get_real = _fast_get("Real")
+    get_integer = _fast_get("Integer")
+    get_boolean = _fast_get("Boolean")
+    get_string = _fast_get("String")
+    set_real = _fast_set("Real")
+    set_integer = _fast_set("Integer")
+    set_boolean = _fast_set("Boolean")
 
     def set_string(self, vrs, values):
-        self._set("String", vrs, values)
-
-    def get_real(self, vrs):
-        return self._get("Real", vrs)
-
-    def get_integer(self, vrs):
-        return self._get("Integer", vrs)
-
-    def get_boolean(self, vrs):
-        return self._get("Boolean", vrs)
-
-    def get_string(self, vrs):
-        return self._get("String", vrs)
+        self._set("String", vrs, values)     # the choices are checked there
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> dict:
