@@ -4,14 +4,17 @@ For each FMU the build
 1. stages the adapter script, its core package and the hardened FMI layer (``fmu_common``,
    vendored under the FMU's own package name so two FMUs in one process never share a module),
 2. packs it with pythonfmu (FMI 2.0 Co-Simulation, FMU state get/set/serialise declared),
-3. completes the modelDescription pythonfmu writes: UnitDefinitions and units, min/max/nominal,
+3. adds the modules' precompiled bytecode (``__pycache__``, checked hash-based, this Python's
+   tag; ``buildtools.bytecode``): an importer extracts the FMU to a fresh folder and otherwise
+   compiles every module at each instantiation,
+4. completes the modelDescription pythonfmu writes: UnitDefinitions and units, min/max/nominal,
    descriptions, Outputs without direct feed-through, InitialUnknowns, generation tool and git
    version,
-4. puts the C shim (``fmu_common/shim/``, compiled with gcc by ``buildtools.shim``) in front of
+5. puts the C shim (``fmu_common/shim/``, compiled with gcc by ``buildtools.shim``) in front of
    pythonfmu's Linux binary: FMI call sequence and argument rules, fmi2Error instead of fmi2Fatal,
    resource-URI normalisation (docs/fmi-import.md),
-5. checks the result with ``fmpy.validate_fmu`` and fails the build on any problem,
-6. unless ``--only`` is given, writes FMI cross-check artefacts (``crosscheck/<Model>/``) and the
+6. checks the result with ``fmpy.validate_fmu`` and fails the build on any problem,
+7. unless ``--only`` is given, writes FMI cross-check artefacts (``crosscheck/<Model>/``) and the
    SSP package of the closed loop (``SupercavClosedLoop.ssp``) into the output folder.
 """
 from __future__ import annotations
@@ -27,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from buildtools.bytecode import bytecode_entries
 from buildtools.crosscheck import CrossCheckError, write_crosscheck  # [interop]
 from buildtools.shim import ShimError, shim_fmu  # [interop]
 from buildtools.ssp import SspError, write_closed_loop_ssp  # [interop]
@@ -171,6 +175,8 @@ def build_one(recipe: FmuRecipe, out_dir: Path, version: str) -> Path:
                 data = src.read(item)
                 if item.filename == "modelDescription.xml":
                     data = complete_model_description(data.decode("utf-8"), variables, version)
+                dst.writestr(item, data)
+            for item, data in bytecode_entries(src):   # importers compile nothing at start-up
                 dst.writestr(item, data)
     # [interop] put the C shim in front of pythonfmu's Linux binary (buildtools/shim.py)
     try:
