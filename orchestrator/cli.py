@@ -25,7 +25,7 @@ from typing import Any
 
 from . import signals
 from .console import (EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK,  # noqa: F401
-                      EXIT_SIMULATION, EXIT_TERMINATED, _console, _fmt)
+                      EXIT_SIMULATION, EXIT_TERMINATED, _console, _fmt, process_gc)
 from .errors import FmuLoadError, OrchestratorError, ProblemsError
 from .outcome import FmuErrorCollector, write_outcome
 from .reports import load_report
@@ -138,10 +138,13 @@ def _check(args: argparse.Namespace, log: logging.Logger,
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (see the module docstring)."""
+    program = argv is None      # the process's own program: orchestrate.py, the console script
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["sweep"]:
         from .campaign.cli import main as sweep
         return sweep(argv[1:])
+    if program:
+        process_gc()
     args = build_parser().parse_args(argv)
     handler = _console(args.log_level)
     log = logging.getLogger("orchestrator")

@@ -1,4 +1,5 @@
-"""What the command lines share: exit codes, the console log handler, number formatting.
+"""What the command lines share: exit codes, the console log handler, number formatting, the
+garbage collector's set-up of a process that runs them (:func:`process_gc`).
 
 Used by :mod:`orchestrator.cli` (one scenario) and :mod:`orchestrator.campaign.cli` (a
 campaign); neither imports the other's module for these, so the two command lines do not
@@ -7,11 +8,38 @@ import each other (the scenario CLI loads the campaign CLI only for ``orchestrat
 
 from __future__ import annotations
 
+import atexit
+import gc
 import logging
 import sys
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_SIMULATION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 EXIT_TERMINATED = 143
+
+
+def process_gc() -> None:
+    """Set up the garbage collector for a process that runs one command line and exits.
+
+    Called by the scenario command line when it is the process's program (``orchestrate.py``,
+    the ``orchestrate`` console script, a campaign's run process), never for a call in someone
+    else's process (tests, notebooks) nor for the long-lived campaign process (``sweep``).
+    Issue 15 (start-up), measured on the project VM:
+
+    * ``gc.freeze()`` now: what is alive here (the imported modules: numpy, pydantic, fmpy, the
+      orchestrator) lives until the exit anyway; frozen, the collections that follow (while the
+      FMUs import scipy and their cores, during the loop) no longer traverse it;
+    * ``gc.freeze()`` again at exit (an ``atexit`` handler; the other handlers, e.g. logging's
+      flush and close, run as before): the interpreter's last collections and the freeing of
+      the module graph's reference cycles took 60-90 ms of a 1.3 s run; the operating system
+      reclaims that memory. Objects not in a cycle are still deallocated (their ``__del__``
+      runs); those left in a cycle are not finalised, which Python never promised at exit
+      (reference manual, ``object.__del__``): what a run writes is closed before the command
+      line returns, and the log files are closed by then too.
+
+    Nothing else changes: the collector stays enabled, with its thresholds.
+    """
+    gc.freeze()
+    atexit.register(gc.freeze)
 
 
 class _ShortNames(logging.Formatter):

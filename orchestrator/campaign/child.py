@@ -55,6 +55,8 @@ def main(argv: list[str]) -> int:
     threading.Thread(target=_watch, args=(parent, temps), daemon=True,
                      name="parent-watchdog").start()
     from orchestrator.cli import main as orchestrate
+    from orchestrator.console import process_gc
+    process_gc()        # this process runs one scenario and exits
     return orchestrate(rest)
 
 

@@ -152,3 +152,34 @@ def test_dangerous_or_unusable_out_is_refused_before_writing(scenario, tmp_path,
     assert "error: output" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == before
     assert sorted(p.name for p in work.iterdir()) == ["dangling", "file"]
+
+
+def test_a_call_in_this_process_leaves_the_garbage_collector_alone(scenario, capsys):
+    """process_gc() is for the CLI's own process only (orchestrate.py, a campaign run)."""
+    import gc
+    frozen = gc.get_freeze_count()
+    assert main([str(scenario), "--check"]) == EXIT_OK
+    assert gc.get_freeze_count() == frozen and gc.isenabled()
+
+
+def test_process_gc_freezes_now_and_at_exit_and_the_exit_still_flushes(tmp_path):
+    """The exit after process_gc(): atexit handlers (logging's) run, an unclosed file outside
+    any reference cycle is still flushed."""
+    import subprocess
+    import sys
+    code = """
+import gc, logging, sys
+from orchestrator.console import process_gc
+process_gc()
+assert gc.get_freeze_count() > 1000 and gc.isenabled()
+handler = logging.FileHandler(sys.argv[1] + "/log.txt")
+logging.getLogger("t").addHandler(handler)
+logging.getLogger("t").warning("last words")
+fh = open(sys.argv[1] + "/data.txt", "w")
+fh.write("buffered")                # not closed: flushed when the module's globals go
+"""
+    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                          text=True, timeout=120, cwd=Path(__file__).resolve().parents[3])
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "log.txt").read_text() == "last words\n"
+    assert (tmp_path / "data.txt").read_text() == "buffered"
