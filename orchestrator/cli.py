@@ -25,7 +25,8 @@ from typing import Any
 
 from . import signals
 from .console import (EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK,  # noqa: F401
-                      EXIT_SIMULATION, EXIT_TERMINATED, _console, _fmt, process_gc)
+                      EXIT_SIMULATION, EXIT_TERMINATED, _console, _fmt, process_gc,
+                      single_threaded_blas)
 from .errors import FmuLoadError, OrchestratorError, ProblemsError
 from .outcome import FmuErrorCollector, write_outcome
 from .reports import load_report
@@ -145,6 +146,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return sweep(argv[1:])
     if program:
         process_gc()
+        single_threaded_blas()
     args = build_parser().parse_args(argv)
     handler = _console(args.log_level)
     log = logging.getLogger("orchestrator")

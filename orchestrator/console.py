@@ -1,5 +1,5 @@
 """What the command lines share: exit codes, the console log handler, number formatting, the
-garbage collector's set-up of a process that runs them (:func:`process_gc`).
+set-up of a process that runs them (:func:`process_gc`, :func:`single_threaded_blas`).
 
 Used by :mod:`orchestrator.cli` (one scenario) and :mod:`orchestrator.campaign.cli` (a
 campaign); neither imports the other's module for these, so the two command lines do not
@@ -11,6 +11,7 @@ from __future__ import annotations
 import atexit
 import gc
 import logging
+import os
 import sys
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_SIMULATION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -40,6 +41,30 @@ def process_gc() -> None:
     """
     gc.freeze()
     atexit.register(gc.freeze)
+
+
+#: Environment variables by which OpenBLAS takes its thread count (in this order of precedence).
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+def single_threaded_blas() -> bool:
+    """One thread for the OpenBLAS copies loaded from now on, unless the user chose a number.
+
+    For the same processes as :func:`process_gc`, before the FMUs are instantiated: OpenBLAS
+    reads its thread count when it is loaded, which for scipy's own copy is when the
+    controller FMU imports ``scipy.linalg`` (numpy's copy, loaded by the orchestrator's
+    imports, keeps its threads). Measured on the 2-core VM (issue 15, start-up): the nine
+    ``scipy.linalg.expm`` of 10x10 matrices at the controller's construction took 8-12 ms each
+    with OpenBLAS's threads (waiting for them to be scheduled beside the master's own thread),
+    0.04-0.2 ms each with one: 90-100 ms of every run. The FMUs' matrices are at most 18x18,
+    too small for threads to pay; the values are the same (every scenario identical bit for
+    bit, ``bench/compare_builds.py``). Set ``OPENBLAS_NUM_THREADS`` (or ``GOTO_NUM_THREADS``,
+    ``OMP_NUM_THREADS``) to keep another count. Returns whether it set the variable.
+    """
+    if any(name in os.environ for name in BLAS_THREAD_VARIABLES):
+        return False
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    return True
 
 
 class _ShortNames(logging.Formatter):

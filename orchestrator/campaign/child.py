@@ -55,8 +55,9 @@ def main(argv: list[str]) -> int:
     threading.Thread(target=_watch, args=(parent, temps), daemon=True,
                      name="parent-watchdog").start()
     from orchestrator.cli import main as orchestrate
-    from orchestrator.console import process_gc
+    from orchestrator.console import process_gc, single_threaded_blas
     process_gc()        # this process runs one scenario and exits
+    single_threaded_blas()
     return orchestrate(rest)
 
 

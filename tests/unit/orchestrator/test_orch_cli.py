@@ -154,12 +154,47 @@ def test_dangerous_or_unusable_out_is_refused_before_writing(scenario, tmp_path,
     assert sorted(p.name for p in work.iterdir()) == ["dangling", "file"]
 
 
-def test_a_call_in_this_process_leaves_the_garbage_collector_alone(scenario, capsys):
-    """process_gc() is for the CLI's own process only (orchestrate.py, a campaign run)."""
+def test_a_call_in_this_process_leaves_the_collector_and_blas_alone(scenario, capsys,
+                                                                    monkeypatch):
+    """process_gc() and single_threaded_blas() are for the CLI's own process only
+    (orchestrate.py, a campaign run), not for a call in someone else's."""
     import gc
+    import os
+    from orchestrator.console import BLAS_THREAD_VARIABLES
+    for name in BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
     frozen = gc.get_freeze_count()
     assert main([str(scenario), "--check"]) == EXIT_OK
     assert gc.get_freeze_count() == frozen and gc.isenabled()
+    assert not set(BLAS_THREAD_VARIABLES) & set(os.environ)
+
+
+def test_the_program_sets_up_its_process_and_keeps_a_chosen_blas_thread_count(tmp_path):
+    """main() as the program (no argv): the collector frozen, OpenBLAS to one thread unless
+    the user set a count."""
+    import os
+    import subprocess
+    import sys
+    code = """
+import gc, os, sys
+from orchestrator import cli
+sys.argv = ["orchestrate", sys.argv[1]]
+code = cli.main()
+print(code, os.environ.get("OPENBLAS_NUM_THREADS"), gc.get_freeze_count() > 1000)
+"""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")}
+
+    def run(**extra):
+        proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "missing.yaml")],
+                              capture_output=True, text=True, timeout=120, env={**env, **extra},
+                              cwd=Path(__file__).resolve().parents[3])
+        assert proc.returncode == 0, proc.stderr
+        return proc.stdout.split()
+
+    assert run() == [str(EXIT_INPUT), "1", "True"]
+    assert run(OMP_NUM_THREADS="2") == [str(EXIT_INPUT), "None", "True"]
+    assert run(OPENBLAS_NUM_THREADS="3") == [str(EXIT_INPUT), "3", "True"]
 
 
 def test_process_gc_freezes_now_and_at_exit_and_the_exit_still_flushes(tmp_path):
