@@ -55,11 +55,13 @@ def single_threaded_blas() -> bool:
     controller FMU imports ``scipy.linalg`` (numpy's copy, loaded by the orchestrator's
     imports, keeps its threads). Measured on the 2-core VM (issue 15, start-up): the nine
     ``scipy.linalg.expm`` of 10x10 matrices at the controller's construction took 8-12 ms each
-    with OpenBLAS's threads (waiting for them to be scheduled beside the master's own thread),
-    0.04-0.2 ms each with one: 90-100 ms of every run. The FMUs' matrices are at most 18x18,
-    too small for threads to pay; the values are the same (every scenario identical bit for
-    bit, ``bench/compare_builds.py``). Set ``OPENBLAS_NUM_THREADS`` (or ``GOTO_NUM_THREADS``,
-    ``OMP_NUM_THREADS``) to keep another count. Returns whether it set the variable.
+    with OpenBLAS's threads when the cores were busy (mostly 11.8-12.0 ms: presumably waiting
+    for a worker thread to get a core), 0.04-0.2 ms each with one thread: 90-100 ms of
+    such a run; on an idle machine they were fast either way. The FMUs' matrices are at most
+    18x18, too small for threads to pay; the values are the same (every shipped scenario
+    identical bit for bit against the tree without this). Set ``OPENBLAS_NUM_THREADS`` (or
+    ``GOTO_NUM_THREADS``, ``OMP_NUM_THREADS``) to keep another count. Returns whether it set
+    the variable.
     """
     if any(name in os.environ for name in BLAS_THREAD_VARIABLES):
         return False
