@@ -152,3 +152,69 @@ def test_dangerous_or_unusable_out_is_refused_before_writing(scenario, tmp_path,
     assert "error: output" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == before
     assert sorted(p.name for p in work.iterdir()) == ["dangling", "file"]
+
+
+def test_a_call_in_this_process_leaves_the_collector_and_blas_alone(scenario, capsys,
+                                                                    monkeypatch):
+    """process_gc() and single_threaded_blas() are for the CLI's own process only
+    (orchestrate.py, a campaign run), not for a call in someone else's."""
+    import gc
+    import os
+    from orchestrator.console import BLAS_THREAD_VARIABLES
+    for name in BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    frozen = gc.get_freeze_count()
+    assert main([str(scenario), "--check"]) == EXIT_OK
+    assert gc.get_freeze_count() == frozen and gc.isenabled()
+    assert not set(BLAS_THREAD_VARIABLES) & set(os.environ)
+
+
+def test_the_program_sets_up_its_process_and_keeps_a_chosen_blas_thread_count(tmp_path):
+    """main() as the program (no argv): the collector frozen, OpenBLAS to one thread unless
+    the user set a count."""
+    import os
+    import subprocess
+    import sys
+    code = """
+import gc, os, sys
+from orchestrator import cli
+sys.argv = ["orchestrate", sys.argv[1]]
+code = cli.main()
+print(code, os.environ.get("OPENBLAS_NUM_THREADS"), gc.get_freeze_count() > 1000)
+"""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")}
+
+    def run(**extra):
+        proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "missing.yaml")],
+                              capture_output=True, text=True, timeout=120, env={**env, **extra},
+                              cwd=Path(__file__).resolve().parents[3])
+        assert proc.returncode == 0, proc.stderr
+        return proc.stdout.split()
+
+    assert run() == [str(EXIT_INPUT), "1", "True"]
+    assert run(OMP_NUM_THREADS="2") == [str(EXIT_INPUT), "None", "True"]
+    assert run(OPENBLAS_NUM_THREADS="3") == [str(EXIT_INPUT), "3", "True"]
+
+
+def test_process_gc_freezes_now_and_at_exit_and_the_exit_still_flushes(tmp_path):
+    """The exit after process_gc(): atexit handlers (logging's) run, an unclosed file outside
+    any reference cycle is still flushed."""
+    import subprocess
+    import sys
+    code = """
+import gc, logging, sys
+from orchestrator.console import process_gc
+process_gc()
+assert gc.get_freeze_count() > 1000 and gc.isenabled()
+handler = logging.FileHandler(sys.argv[1] + "/log.txt")
+logging.getLogger("t").addHandler(handler)
+logging.getLogger("t").warning("last words")
+fh = open(sys.argv[1] + "/data.txt", "w")
+fh.write("buffered")                # not closed: flushed when the module's globals go
+"""
+    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                          text=True, timeout=120, cwd=Path(__file__).resolve().parents[3])
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "log.txt").read_text() == "last words\n"
+    assert (tmp_path / "data.txt").read_text() == "buffered"
