@@ -31,6 +31,7 @@ from scv_qmm_fmi.hardened import HardenedSlave as Fmi2Slave
 from scv_qmm_fmi.hardened import VarSpec
 
 import scv_qmm
+import scv_qmm.kernels
 from scv_qmm.datafiles import using_data_dir
 from scv_qmm.factory import make_controller
 
@@ -151,6 +152,7 @@ class QMMController(Fmi2Slave):
             return [str(exc)]
         for w in caught:                     # to the FMU logger (and the importer's log file)
             self.report(f"warning: {w.message}", Fmi2Status.warning)
+        self.report(f"per-sample arithmetic: {scv_qmm.kernels.describe()}")
         self._h_ok = None
         self._publish_initial()
         return []

@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["LIB", "LIB_NAME", "SOURCE", "build", "load", "source_hash", "mv", "dot",
+__all__ = ["LIB", "LIB_NAME", "SOURCE", "build", "load", "why_not", "describe",
+           "source_hash", "mv", "dot",
            "RtContext", "SetsContext", "context"]
 
 SOURCE = Path(__file__).with_name("_kernels.c")
@@ -76,16 +77,26 @@ def build(dest: Path | None = None, cc: str | None = None) -> Path:
 def load(path: Path | None = None) -> ctypes.CDLL | None:
     """The library at ``path`` (default: next to this module) with its signatures declared,
     or None when it is absent, does not load, or was built from another ``_kernels.c`` than
-    the one next to this module (a stale build)."""
+    the one next to this module (a stale build); :func:`why_not` says which."""
+    lib, _ = _load(path)
+    return lib
+
+
+def why_not(path: Path | None = None) -> str:
+    """Why :func:`load` gives None for ``path`` ("" when it loads)."""
+    return _load(path)[1]
+
+
+def _load(path: Path | None) -> tuple[ctypes.CDLL | None, str]:
     path = Path(path) if path is not None else SOURCE.with_name(LIB_NAME)
     if not path.is_file():
-        return None
+        return None, f"no {path.name} (not built)"
     p, d, i = ctypes.c_void_p, ctypes.c_double, ctypes.c_int
     try:
         lib = ctypes.CDLL(str(path))
         lib.scv_kernels_hash.restype = ctypes.c_char_p
         if lib.scv_kernels_hash().decode("ascii") != source_hash():
-            return None
+            return None, f"{path.name} was built from another _kernels.c (rebuild it)"
         for name, args, res in (("scv_shape_values", (i, p, p, d, d, d, d, p, p, p, i, p, p), i),
                                 ("scv_root", (i, p, p), d),
                                 ("scv_rt_values", (p, i), i),
@@ -94,9 +105,17 @@ def load(path: Path | None = None) -> ctypes.CDLL | None:
                                 ("scv_sets_contracts", (p, d, d), i)):
             fn = getattr(lib, name)
             fn.argtypes, fn.restype = args, res
-    except (OSError, AttributeError, UnicodeDecodeError):
-        return None
-    return lib
+    except (OSError, AttributeError, UnicodeDecodeError) as exc:
+        return None, f"{path.name} does not load ({exc})"
+    return lib, ""
+
+
+def describe() -> str:
+    """One line on which form the controller runs (for logs)."""
+    if LIB is not None:
+        return f"compiled kernels ({LIB_NAME}, source {source_hash()})"
+    why = "SCV_QMM_KERNELS=0" if _DISABLED else why_not()
+    return f"numpy forms, the same numbers, slower: {why}"
 
 
 def mv(M: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -152,7 +171,8 @@ def context(cls: type, **values) -> tuple[_Context, ctypes.c_void_p]:
     return ctx, ctypes.cast(ctypes.pointer(ctx), ctypes.c_void_p)
 
 
-LIB = None if os.environ.get("SCV_QMM_KERNELS", "1") == "0" else load()
+_DISABLED = os.environ.get("SCV_QMM_KERNELS", "1") == "0"
+LIB = None if _DISABLED else load()
 """The loaded library, or None (the numpy forms run)."""
 
 
