@@ -59,7 +59,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg as sla
 
 from .augmented_sets import NestedSets, Selection
 from .certificate import normalised_min_eig
@@ -294,5 +293,7 @@ def set_eigs(P: np.ndarray, F: np.ndarray, rho: float, models: list[tuple],
 
 
 def nesting_margin(Q_outer: np.ndarray, Q_inner: np.ndarray) -> float:
-    """``1 - lambda_max(Q_inner, Q_outer)``: >= 0 iff ``Q_inner <= Q_outer`` (inner set inside)."""
+    """``1 - lambda_max(Q_inner, Q_outer)``: >= 0 iff ``Q_inner <= Q_outer`` (inner set inside).
+    Design time only (scipy is not imported by a run)."""
+    import scipy.linalg as sla
     return float(1.0 - sla.eigh(Q_inner, Q_outer, eigvals_only=True)[-1])

@@ -22,8 +22,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
+from .matrix_exp import expm
 from .model import DesignModel
 
 __all__ = ["BOX_VERTICES", "HULL_VERTICES", "Polytope", "VertexModel", "zoh_delay"]
