@@ -111,11 +111,9 @@ def _load(path: Path | None) -> tuple[ctypes.CDLL | None, str]:
 
 
 def describe() -> str:
-    """One line on which form the controller runs (for logs)."""
-    if LIB is not None:
-        return f"compiled kernels ({LIB_NAME}, source {source_hash()})"
-    why = "SCV_QMM_KERNELS=0" if _DISABLED else why_not()
-    return f"numpy forms, the same numbers, slower: {why}"
+    """One line on which form the controller runs (for logs); reads no file (the module's
+    folder may be gone: an importer that loads an FMU again removes the earlier extraction)."""
+    return _DESCRIPTION
 
 
 def mv(M: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -171,9 +169,13 @@ def context(cls: type, **values) -> tuple[_Context, ctypes.c_void_p]:
     return ctx, ctypes.cast(ctypes.pointer(ctx), ctypes.c_void_p)
 
 
-_DISABLED = os.environ.get("SCV_QMM_KERNELS", "1") == "0"
-LIB = None if _DISABLED else load()
-"""The loaded library, or None (the numpy forms run)."""
+if os.environ.get("SCV_QMM_KERNELS", "1") == "0":
+    LIB, _DESCRIPTION = None, "numpy forms, the same numbers, slower: SCV_QMM_KERNELS=0"
+else:
+    LIB, _why = _load(None)
+    _DESCRIPTION = (f"compiled kernels ({LIB_NAME}, source {source_hash()})" if LIB is not None
+                    else f"numpy forms, the same numbers, slower: {_why}")
+# LIB: the loaded library, or None (the numpy forms run)
 
 
 if __name__ == "__main__":  # python fmu_controller/scv_qmm/kernels.py: build next to it

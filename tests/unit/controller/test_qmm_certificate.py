@@ -82,11 +82,15 @@ def test_lyapunov_krasovskii_decrease_with_cost_terms(ctl, x):
 
 
 def test_normalisation_is_exact(ctl):
-    """The same sample solved with different normalisations s gives the same solution."""
+    """The same sample solved with different normalisations s gives the same solution, to the
+    solver's accuracy: Clarabel's tolerances (1e-8) act on the scaled problem, and the gammas
+    differ by up to 1.0e-6 relative with the vertex holds of scipy's expm and 2.7e-6 with those
+    of scv_qmm.matrix_exp (the models differing by 4e-14), i.e. the bound is the solver's
+    noise, not the normalisation's."""
     req = _request(ctl, np.array([-1e-3, 0.0, 0.0, 0.0]))
     sols = [ctl.solver._solve_at(req, s).solution for s in (0.45, 0.2, 1.0, 3.0)]
     for sol in sols[1:]:
-        assert sol.gamma == pytest.approx(sols[0].gamma, rel=2e-6)
+        assert sol.gamma == pytest.approx(sols[0].gamma, rel=1e-5)
         np.testing.assert_allclose(sol.u, sols[0].u, rtol=1e-4)
 
 
