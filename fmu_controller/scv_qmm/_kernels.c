@@ -72,9 +72,35 @@ static double pairwise_long(const double *a, long n)
 
 static inline double reduce_sum(const double *a, long n) { return 0.0 + pairwise(a, n); }
 
+/* One shape's QP phi(u) = u'Hu + 2 g'u + c0 and its unconstrained minimiser (closed_form_values). */
+typedef struct {
+    double h00, h11, h01, g0, g1, c0, u0, u1, phi;
+    int inbox, feas;
+} shape_qp;
+
+static inline shape_qp unconstrained(const double *p, double wis, double wq, double R00,
+                                     double R11, double r01, const double *lo,
+                                     const double *hi, double cmax)
+{
+    shape_qp q;
+    q.h00 = p[0] + R00;
+    q.h11 = p[4] + R11;
+    q.h01 = p[1] + r01;
+    q.g0 = p[2];
+    q.g1 = p[5];
+    q.c0 = (p[8] + wis) + wq;
+    double det = q.h00 * q.h11 - q.h01 * q.h01;
+    q.u0 = (q.h01 * q.g1 - q.h11 * q.g0) / det;
+    q.u1 = (q.h01 * q.g0 - q.h00 * q.g1) / det;
+    q.phi = (q.c0 + q.g0 * q.u0) + q.g1 * q.u1;
+    q.inbox = (q.u0 >= lo[0]) & (q.u0 <= hi[0]) & (q.u1 >= lo[1]) & (q.u1 <= hi[1]);
+    q.feas = q.phi <= cmax;
+    return q;
+}
+
 /* The closed-form box QP of every shape (RealtimeStrategy.shape_values from P on).
  *
- * P (n x 9, row-major): the products of the stacked Q0^-1 with the outer products of [G | f];
+ * P (n x 9, row-major): [G | f]' Q0_k^-1 [G | f] per shape (the upper triangle is read);
  * wis (n): W0^-1 . S per shape; wq: x'Q1x; R00, R11, r01: the weight R; lo, hi (2): the box;
  * cmax (n): the tail bound per shape; full: 0 evaluates the boundary only of the shapes that
  * can beat the best in-box one. Out: vals (n) (inf where infeasible), U (n x 2).
@@ -88,40 +114,23 @@ int scv_shape_values(int n, const double *P, const double *wis, double wq, doubl
     double best_in = inf;                        /* vals[vals.argmin()] after the in-box pass */
     int any_todo = 0;
     for (int k = 0; k < n; k++) {
-        const double *p = P + 9 * k;
-        double h00 = p[0] + R00, h11 = p[4] + R11, h01 = p[1] + r01;
-        double g0 = p[2], g1 = p[5];
-        double c0 = (p[8] + wis[k]) + wq;
-        double det = h00 * h11 - h01 * h01;
-        double u0 = (h01 * g1 - h11 * g0) / det;
-        double u1 = (h01 * g0 - h00 * g1) / det;
-        double phi = (c0 + g0 * u0) + g1 * u1;
-        int inbox = (u0 >= lo[0]) & (u0 <= hi[0]) & (u1 >= lo[1]) & (u1 <= hi[1]);
-        int feas = phi <= cmax[k];
-        vals[k] = (inbox && feas) ? phi : inf;
-        U[2 * k] = u0;
-        U[2 * k + 1] = u1;
+        shape_qp q = unconstrained(P + 9 * k, wis[k], wq, R00, R11, r01, lo, hi, cmax[k]);
+        vals[k] = (q.inbox && q.feas) ? q.phi : inf;
+        U[2 * k] = q.u0;
+        U[2 * k + 1] = q.u1;
         if (vals[k] < best_in)
             best_in = vals[k];
-        if (feas && !inbox)
+        if (q.feas && !q.inbox)
             any_todo = 1;
     }
     if (!any_todo)
         return 0;
     int solved = 0;
     for (int k = 0; k < n; k++) {
-        const double *p = P + 9 * k;
-        double h00 = p[0] + R00, h11 = p[4] + R11, h01 = p[1] + r01;
-        double g0 = p[2], g1 = p[5];
-        double c0 = (p[8] + wis[k]) + wq;
-        double det = h00 * h11 - h01 * h01;
-        double u0 = (h01 * g1 - h11 * g0) / det;
-        double u1 = (h01 * g0 - h00 * g1) / det;
-        double phi = (c0 + g0 * u0) + g1 * u1;
-        int inbox = (u0 >= lo[0]) & (u0 <= hi[0]) & (u1 >= lo[1]) & (u1 <= hi[1]);
-        int feas = phi <= cmax[k];
-        if (!(feas && !inbox) || (!full && !(phi < best_in)))
+        shape_qp q = unconstrained(P + 9 * k, wis[k], wq, R00, R11, r01, lo, hi, cmax[k]);
+        if (!(q.feas && !q.inbox) || (!full && !(q.phi < best_in)))
             continue;
+        const double h00 = q.h00, h11 = q.h11, h01 = q.h01, g0 = q.g0, g1 = q.g1, c0 = q.c0;
         /* box_qp: the best of the four edges, each a clipped 1-D minimisation */
         double best = inf, b0 = 0.0, b1 = 0.0;
         for (int j = 0; j < 2; j++) {
