@@ -185,6 +185,9 @@ class QuinticPlanner:
         if c is not None:
             P = np.polynomial.polynomial
             self._d1, self._d2, self._d3 = P.polyder(c, 1), P.polyder(c, 2), P.polyder(c, 3)
+            # the four polynomials' coefficients as floats, highest first, for _horner
+            self._rev = tuple(tuple(float(a) for a in q[::-1])
+                              for q in (c, self._d1, self._d2, self._d3))
             s = np.linspace(0.0, self.Tm, _N_GRID)
             der = np.array([P.polyval(s, c), P.polyval(s, self._d1), P.polyval(s, self._d2),
                             P.polyval(s, self._d3)])
@@ -211,8 +214,8 @@ class QuinticPlanner:
         if s >= self.Tm:
             return self.target, 0.0, 0.0, 0.0
         s = max(s, 0.0)
-        return (_horner(self.coef, s), _horner(self._d1, s), _horner(self._d2, s),
-                _horner(self._d3, s))
+        c, d1, d2, d3 = self._rev
+        return _horner_rev(c, s), _horner_rev(d1, s), _horner_rev(d2, s), _horner_rev(d3, s)
 
     def _ff1(self, q_r: float, dq_r: float) -> np.ndarray:
         """:meth:`DesignModel.feed_forward` for one sample (the same operations)."""
@@ -286,9 +289,14 @@ class QuinticPlanner:
 
 def _horner(c: np.ndarray, s: float) -> float:
     """``sum_j c[j] s^j`` by Horner's rule in the order of ``numpy.polynomial.polyval``."""
-    v = float(c[-1])
-    for a in c[-2::-1]:
-        v = float(a) + v * s
+    return _horner_rev(tuple(float(a) for a in c[::-1]), s)
+
+
+def _horner_rev(r: tuple, s: float) -> float:
+    """:func:`_horner` of the coefficients ``r`` as floats, highest degree first."""
+    v = r[0]
+    for a in r[1:]:
+        v = a + v * s
     return v
 
 
