@@ -301,7 +301,7 @@ class QMMController:
             self.model.pi_from_states(self._xh[0], self._xh[self.d]))
         pi_c = self.polytope.clip(pi_raw)
         self.pi_raw = pi_raw
-        self.model_k = self.polytope.discrete(self.polytope.weights(pi_c))
+        self.model_k = self.polytope.model_at(pi_c)
         return pi_c
 
     def _attempt(self, ref: RefPoint) -> tuple[bool, tuple, int]:
