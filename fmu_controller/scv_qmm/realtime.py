@@ -177,7 +177,10 @@ class RealtimeStrategy:
         self._Q1c = np.ascontiguousarray(self.Q1)
         self._Kq16, self._Kwf = self._Kq.reshape(n, 16), self._Kw.reshape(n, r * r)
         self._Qi = self._Qi16.reshape(n, 4, 4)
-        self._wreq, self._tkey, self._cmax = None, None, None
+        self._wreq, self._tkey = None, None
+        self._cmaxb = np.zeros(n)                 # c_max per shape for the tail _tkey
+        self._cmax = self._cmaxb.view()           # what callers get: read-only
+        self._cmax.flags.writeable = False
         # the sample's data and terms, shared by both forms (scv_qmm.kernels)
         self._xsb, self._box = np.zeros((self.d + 1, 4)), np.zeros(4)   # box: lo0 lo1 hi0 hi1
         self._Phib, self._Gdb, self._Gb = np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 2))
@@ -190,8 +193,8 @@ class RealtimeStrategy:
                 RtContext, n=n, d=self.d, r=r, Qi16=self._Qi16, Wi=self._Wi, Kq=self._Kq16,
                 Kw=self._Kwf, NbT=self._NbT, Q1=self._Q1c, R00=self._Rdf[0], R11=self._Rdf[1],
                 r01=float(self._r01), xs=self._xsb, Phi=self._Phib, Gd=self._Gdb, G=self._Gb,
-                box=self._box, f=self._f, S=self._S, q=self._q, P=self._P, wis=self._wis,
-                vals=self._vals, U=self._U)
+                box=self._box, cmax=self._cmaxb, f=self._f, S=self._S, q=self._q, P=self._P,
+                wis=self._wis, vals=self._vals, U=self._U)
 
     # -- online ---------------------------------------------------------------------------
     def _load(self, req: SolveRequest) -> None:
@@ -226,11 +229,8 @@ class RealtimeStrategy:
         key = tail.tolist()
         if key != self._tkey:
             C = (tail * tail) / self._X0d
-            self._cmax = np.minimum(C[:, 0], C[:, 1])
-            self._cmax.flags.writeable = False
+            np.minimum(C[:, 0], C[:, 1], out=self._cmaxb)
             self._tkey = key
-            if self._ctx is not None:
-                self._ctx.bind(cmax=self._cmax)
         return self._cmax
 
     def shape_values(self, req: SolveRequest, full: bool = True
