@@ -5,7 +5,8 @@
  *                      (scv_shape_values, RealtimeStrategy's closed_form_values);
  *   scv_rt_quad        the Schur form of (17) in RealtimeStrategy.certificate;
  *   scv_sets_select    NestedSets.select (with scv_root, augmented_sets._root);
- *   scv_sets_contracts NestedSets.contracts.
+ *   scv_sets_contracts NestedSets.contracts;
+ *   scv_vote           the prediction test of LatencyDetector.observe.
  *
  * Each does exactly the IEEE operations of its numpy form in the same order, so the results
  * are the numpy form's bit for bit: element-wise operations one by one, every sum in numpy's
@@ -390,4 +391,32 @@ int scv_sets_contracts(sets_ctx *c, double level, double a)
             return 0;
     }
     return 1;
+}
+
+/* LatencyDetector.observe's prediction test, with the previous sample's model (Phi, Gd, G) and
+ * v = (x0, xd, x, u0, u1, u_trim, W) (4, 4, 4, 2, 2, 2, 4 entries): s = W (G (u0 - u1)),
+ * p1 = Phi x0 + Gd xd + G (u1 - u_trim), e = W (x - p1), alpha = s.e / s.s, r = e - alpha s;
+ * out = (s.s, alpha, r.r). */
+void scv_vote(const double *Phi, const double *Gd, const double *G, const double *v,
+              double *out)
+{
+    const double *x0 = v, *xd = v + 4, *x = v + 8, *u0 = v + 12, *u1 = v + 14, *ut = v + 16;
+    const double *W = v + 18;
+    double du[2] = {u0[0] - u1[0], u0[1] - u1[1]}, dv[2] = {u1[0] - ut[0], u1[1] - ut[1]};
+    double g[4], s[4], a[4], b[4], c[4], e[4], r[4];
+    mv(G, 4, 2, du, g);
+    for (int i = 0; i < 4; i++)
+        s[i] = W[i] * g[i];
+    double ss = dot(s, s, 4);
+    mv(Phi, 4, 4, x0, a);
+    mv(Gd, 4, 4, xd, b);
+    mv(G, 4, 2, dv, c);
+    for (int i = 0; i < 4; i++)
+        e[i] = W[i] * (x[i] - ((a[i] + b[i]) + c[i]));
+    double alpha = dot(s, e, 4) / ss;
+    for (int i = 0; i < 4; i++)
+        r[i] = e[i] - alpha * s[i];
+    out[0] = ss;
+    out[1] = alpha;
+    out[2] = dot(r, r, 4);
 }

@@ -102,7 +102,8 @@ def _load(path: Path | None) -> tuple[ctypes.CDLL | None, str]:
                                 ("scv_rt_values", (p, i), i),
                                 ("scv_rt_quad", (p, i, d, d, d, d, d, d), d),
                                 ("scv_sets_select", (p, d), i),
-                                ("scv_sets_contracts", (p, d, d), i)):
+                                ("scv_sets_contracts", (p, d, d), i),
+                                ("scv_vote", (p, p, p, p, p), None)):
             fn = getattr(lib, name)
             fn.argtypes, fn.restype = args, res
     except (OSError, AttributeError, UnicodeDecodeError) as exc:

@@ -33,6 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .kernels import LIB, dot, mv
+
 __all__ = ["LatencyDetector", "LatencyVotes", "Vote", "FLOOR", "RATIO", "SWITCH_AFTER"]
 
 FLOOR = 1e-6
@@ -79,6 +81,12 @@ class LatencyDetector:
         self.d = d
         self.W = np.asarray(scaling, dtype=float)
         self.u_trim = np.asarray(u_trim, dtype=float)
+        # the compiled test (scv_qmm.kernels): its inputs (x0, xd, x, u0, u1, u_trim, W), out
+        self._lib = LIB
+        self._in, self._out = np.zeros(22), np.zeros(3)
+        self._in[16:18], self._in[18:22] = self.u_trim, self.W
+        self._inp, self._outp = self._in.ctypes.data, self._out.ctypes.data
+        self._mkey, self._mptr = None, None     # the model whose addresses _mptr holds
         self.reset()
 
     def reset(self) -> None:
@@ -101,23 +109,45 @@ class LatencyDetector:
         vote = None
         if self._model is not None and len(self._u) == 2 and self._x and clean \
                 and self._clean:
-            Phi, Gd, G = self._model
-            s = self.W * (G @ (self._u[0] - self._u[1]))
-            ss = float(s @ s)
+            xd = self._x[min(self.d, len(self._x) - 1)]   # constant pre-history
+            ss, alpha, rr = self._test(x, xd)
             sep = ss ** 0.5
             if sep > FLOOR:                                # else not informative: no prediction
-                xd = self._x[min(self.d, len(self._x) - 1)]   # constant pre-history
-                p1 = Phi @ self._x[0] + Gd @ xd + G @ (self._u[1] - self.u_trim)
-                e = self.W * (x - p1)
-                alpha = float(s @ e) / ss
-                r = e - alpha * s
-                res = math.sqrt(float(r @ r))              # = np.linalg.norm(r)
+                res = math.sqrt(rr)                        # = np.linalg.norm(r)
                 if sep > RATIO * res:
                     vote = Vote(alpha, 0 if alpha >= 0.5 else 1, BAND < alpha < 1.0 - BAND,
                                 sep, res)
         self._x.appendleft(np.array(x, dtype=float))
         self._model, self._clean = model, bool(clean)
         return vote
+
+    def _test(self, x: np.ndarray, xd: np.ndarray) -> tuple[float, float, float]:
+        """``(s.s, alpha, r.r)`` of the prediction test (module docstring) for ``x(k)``: ``s =
+        W G (u(k-1) - u(k-2))``, ``e = W (x - p1)`` with ``p1`` the latency-1 prediction,
+        ``alpha = s.e / s.s``, ``r = e - alpha s``; ``alpha`` and ``r`` are used only when
+        ``|s|`` is above the floor. In the kernels' deterministic order (``scv_vote``)."""
+        Phi, Gd, G = self._model
+        u0, u1 = self._u[0], self._u[1]
+        if self._lib is not None:
+            if self._model is not self._mkey:
+                if not all(a.dtype == np.float64 and a.flags.c_contiguous for a in self._model):
+                    self._model = Phi, Gd, G = tuple(np.ascontiguousarray(a, dtype=float)
+                                                     for a in self._model)
+                self._mkey, self._mptr = self._model, [a.ctypes.data for a in self._model]
+            v = self._in
+            v[0:4], v[4:8], v[8:12] = self._x[0], xd, x
+            v[12:14], v[14:16] = u0, u1
+            self._lib.scv_vote(*self._mptr, self._inp, self._outp)
+            ss, alpha, rr = self._out.tolist()
+            return ss, alpha, rr
+        s = self.W * mv(G, u0 - u1)
+        ss = dot(s, s)
+        p1 = mv(Phi, self._x[0]) + mv(Gd, xd) + mv(G, u1 - self.u_trim)
+        e = self.W * (x - p1)
+        with np.errstate(all="ignore"):              # s = 0: alpha is not used
+            alpha = dot(s, e) / ss if ss != 0.0 else math.nan
+        r = e - alpha * s
+        return ss, alpha, dot(r, r)
 
     def get_state(self) -> dict:
         ser = lambda a: [float(v) for v in np.asarray(a).ravel()]  # noqa: E731

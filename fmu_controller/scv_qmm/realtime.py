@@ -177,7 +177,7 @@ class RealtimeStrategy:
         self._Q1c = np.ascontiguousarray(self.Q1)
         self._Kq16, self._Kwf = self._Kq.reshape(n, 16), self._Kw.reshape(n, r * r)
         self._Qi = self._Qi16.reshape(n, 4, 4)
-        self._wreq, self._tkey = None, None
+        self._wreq, self._tkey, self._loaded = None, None, None
         self._cmaxb = np.zeros(n)                 # c_max per shape for the tail _tkey
         self._cmax = self._cmaxb.view()           # what callers get: read-only
         self._cmax.flags.writeable = False
@@ -202,10 +202,12 @@ class RealtimeStrategy:
         xsb = self._xsb
         for i, x in enumerate(req.xs):
             xsb[i] = x
-        Phi, Gd, G = req.current
-        self._Phib[...] = Phi
-        self._Gdb[...] = Gd
-        self._Gb[...] = G
+        if req.current is not self._loaded:          # else the read-only model of model_at
+            Phi, Gd, G = req.current
+            self._Phib[...] = Phi
+            self._Gdb[...] = Gd
+            self._Gb[...] = G
+            self._loaded = None if any(a.flags.writeable for a in req.current) else req.current
         box = self._box
         box[:2] = req.u_lo
         box[2:] = req.u_hi

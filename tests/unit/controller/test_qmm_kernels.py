@@ -149,6 +149,51 @@ def test_the_sets_select_and_contract_as_the_numpy_forms(lib, monkeypatch, law):
     assert where == {-1, 0, 1}                  # outside, between members, innermost
 
 
+def _model(w, verts) -> tuple:
+    return tuple(np.ascontiguousarray(sum(wi * getattr(v, n) for wi, v in zip(w, verts)))
+                 for n in ("Phi", "Gd", "G"))
+
+
+def test_the_latency_vote_matches_the_numpy_form(lib, monkeypatch):
+    """Random histories, commands and models (both polytopes' vertices mixed): every vote's
+    alpha, separation and residual, bit for bit (and None at the same samples)."""
+    from scv_qmm import latency
+    ctl = _pair(monkeypatch, None)
+    verts = ctl.law0.polytope.models
+    d, W, ut = ctl.settings.delay, ctl.settings.scaling, ctl.model.u_trim
+    monkeypatch.setattr(latency, "LIB", lib)
+    c_det = latency.LatencyDetector(d, W, ut)
+    monkeypatch.setattr(latency, "LIB", None)
+    np_det = latency.LatencyDetector(d, W, ut)
+    assert c_det._lib is not None and np_det._lib is None
+    rng = np.random.default_rng(12)
+    votes, xs, us, model = 0, [], [], None
+    for k in range(3000):
+        if k % 300 == 0:
+            c_det.reset(), np_det.reset()
+            xs, us, model = [], [], None
+        u = ut + rng.standard_normal(2) * 10.0 ** rng.uniform(-6, -1)
+        if model is not None and len(xs) > d and len(us) >= 2:   # near either latency's
+            Phi, Gd, G = model          # prediction (the previous sample's model), or anywhere
+            lat = int(rng.integers(0, 3))
+            x = (Phi @ xs[-1] + Gd @ xs[-1 - d] + G @ (us[-1 - min(lat, 1)] - ut)
+                 + rng.standard_normal(4) * 10.0 ** rng.uniform(-9, -3) * (lat < 2))
+        else:
+            x = rng.standard_normal(4) * 1e-2
+        model = _model(rng.dirichlet(np.ones(len(verts))), verts)
+        a, b = c_det.observe(x, model, bool(k % 7)), np_det.observe(x, model, bool(k % 7))
+        for det in (c_det, np_det):                  # as the controller: observe, then send
+            det.sent(u)
+        xs.append(x)
+        us.append(u)
+        assert (a is None) == (b is None), f"sample {k}"
+        if a is not None:
+            votes += 1
+            assert (_bits(a.alpha), _bits(a.separation), _bits(a.residual)) == \
+                (_bits(b.alpha), _bits(b.separation), _bits(b.residual)), f"sample {k}"
+    assert votes > 100
+
+
 def _closed_loop_digest(monkeypatch, library, mode: str, samples: int = 400) -> str:
     ctl = _pair(monkeypatch, library, mode)
     plant = make_plant(k_Rc=1.0)
