@@ -199,7 +199,7 @@ double scv_root(int n, const double *y2, const double *lam)
  * agree bit for bit, and neither depends on the BLAS build.
  */
 
-/* y = M x, M (m x n) row-major: (M * x).sum(-1) */
+/* y = M x, M (m x n) row-major: (M * x).sum(-1); n <= 1024 (the callers' limits) */
 static inline void mv(const double *M, int m, int n, const double *x, double *y)
 {
     double t[1024];
@@ -211,7 +211,7 @@ static inline void mv(const double *M, int m, int n, const double *x, double *y)
     }
 }
 
-/* x . y: (x * y).sum() */
+/* x . y: (x * y).sum(); n <= 1024 */
 static inline double dot(const double *x, const double *y, int n)
 {
     double t[1024];
@@ -241,7 +241,7 @@ int scv_rt_values(rt_ctx *c, int full)
 {
     const int n = c->n, d = c->d, r = c->r;
     const double *x0 = c->xs, *xd = c->xs + 4 * d;
-    double a[4], b[4], R[64 * 16], RT[16 * 64], M[12], MT[12], Z[12];
+    double a[4], b[4], R[64 * 16], RT[16 * 64], MT[12], Z[12];
     if (d > 64 || r > 16)
         return -1;
     mv(c->Phi, 4, 4, x0, a);
@@ -258,14 +258,11 @@ int scv_rt_values(rt_ctx *c, int full)
             c->S[r * k + l] = dot(RT + d * k, RT + d * l, d);
     mv(c->Q1, 4, 4, x0, a);
     c->q[0] = dot(x0, a, 4);
-    for (int i = 0; i < 4; i++) {                 /* M = [G | f] (4 x 3), row-major */
-        M[3 * i] = c->G[2 * i];
-        M[3 * i + 1] = c->G[2 * i + 1];
-        M[3 * i + 2] = c->f[i];
+    for (int i = 0; i < 4; i++) {                 /* MT = [G | f]' (3 x 4), row-major */
+        MT[i] = c->G[2 * i];
+        MT[4 + i] = c->G[2 * i + 1];
+        MT[8 + i] = c->f[i];
     }
-    for (int p = 0; p < 3; p++)                   /* MT = [G | f]' (3 x 4) */
-        for (int i = 0; i < 4; i++)
-            MT[4 * p + i] = M[3 * i + p];
     for (int k = 0; k < n; k++) {                 /* P_k = MT Qi_k MT' (the 6 entries used) */
         const double *Qi = c->Qi16 + 16 * k;
         double *P = c->P + 9 * k;

@@ -1,16 +1,18 @@
-"""The compiled inner loops (``_kernels.c``) and their loader.
+"""The compiled per-sample arithmetic (``_kernels.c``) and its loader.
 
-The controller's per-sample arithmetic is a few BLAS products followed by chains of
-element-wise operations on arrays of a few dozen entries (the 48 shapes' closed-form QP, the
-sets' Newton root and member values). In numpy each link of such a chain is a call of about a
-microsecond; ``_kernels.c`` does the chains in one call each, with exactly numpy's operations
-in numpy's order, so the numbers are bit for bit the same (tests/unit/controller/
-test_qmm_kernels.py compares both on random cases and along a closed-loop run).
+The controller's per-sample arithmetic is chains of small products and element-wise operations
+on arrays of a few dozen entries (the 48 shapes' closed-form QP and the (17) check, the sets'
+selection and contraction, the latency test). In numpy each link of such a chain is a call of
+about a microsecond; ``_kernels.c`` does each chain in one call, with the numpy form's
+operations in the same order, so the numbers are bit for bit the same
+(tests/unit/controller/test_qmm_kernels.py compares both on random cases and along closed
+loops).
 
 The library is optional. :func:`build` compiles it with the machine's C compiler (``cc``;
 ``scripts/setup.sh`` builds it for the source tree with ``python
-fmu_controller/scv_qmm/kernels.py``, ``build_fmus.py`` into the controller FMU's resources). When it is absent or does not load, :data:`LIB` is None and the callers use
-their numpy forms, which stay the reference: the same results, slower.
+fmu_controller/scv_qmm/kernels.py``, ``build_fmus.py`` into the controller FMU's resources).
+When it is absent, does not load or was built from another source, :data:`LIB` is None and
+the callers use their numpy forms, which stay the reference: the same results, slower.
 
 **The deterministic forms.** A BLAS product sums in the order of the BLAS kernel the machine
 dispatches to, which no second implementation can follow. The per-sample products of the
@@ -34,12 +36,22 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["LIB", "LIB_NAME", "SOURCE", "build", "load", "why_not", "describe",
-           "source_hash", "mv", "dot",
-           "RtContext", "SetsContext", "context"]
+__all__ = ["LIB", "LIB_NAME", "SOURCE", "build", "load", "describe", "source_hash", "mv",
+           "dot", "RtContext", "SetsContext", "context"]
 
 SOURCE = Path(__file__).with_name("_kernels.c")
 LIB_NAME = "_kernels.so" if sys.platform != "win32" else "_kernels.dll"
+_P, _D, _I = ctypes.c_void_p, ctypes.c_double, ctypes.c_int
+_SIGNATURES = (("scv_shape_values", (_I, _P, _P, _D, _D, _D, _D, _P, _P, _P, _I, _P, _P), _I),
+               ("scv_root", (_I, _P, _P), _D),
+               ("scv_rt_values", (_P, _I), _I),
+               ("scv_rt_quad", (_P, _I, _D, _D, _D, _D, _D, _D), _D),
+               ("scv_sets_select", (_P, _D), _I),
+               ("scv_sets_contracts", (_P, _D, _D), _I),
+               ("scv_vote", (_P, _P, _P, _P, _P), None))
+"""The library's functions: ``(name, argtypes, restype)``."""
+
+
 def source_hash(path: Path = SOURCE) -> str:
     """The first 16 hex digits of the SHA-256 of ``_kernels.c``: compiled into the library,
     compared by :func:`load` (a library built from another source is ignored)."""
@@ -77,33 +89,21 @@ def build(dest: Path | None = None, cc: str | None = None) -> Path:
 def load(path: Path | None = None) -> ctypes.CDLL | None:
     """The library at ``path`` (default: next to this module) with its signatures declared,
     or None when it is absent, does not load, or was built from another ``_kernels.c`` than
-    the one next to this module (a stale build); :func:`why_not` says which."""
-    lib, _ = _load(path)
-    return lib
-
-
-def why_not(path: Path | None = None) -> str:
-    """Why :func:`load` gives None for ``path`` ("" when it loads)."""
-    return _load(path)[1]
+    the one next to this module (a stale build)."""
+    return _load(path)[0]
 
 
 def _load(path: Path | None) -> tuple[ctypes.CDLL | None, str]:
+    """:func:`load` and why it gives None ("" when it loads)."""
     path = Path(path) if path is not None else SOURCE.with_name(LIB_NAME)
     if not path.is_file():
         return None, f"no {path.name} (not built)"
-    p, d, i = ctypes.c_void_p, ctypes.c_double, ctypes.c_int
     try:
         lib = ctypes.CDLL(str(path))
         lib.scv_kernels_hash.restype = ctypes.c_char_p
         if lib.scv_kernels_hash().decode("ascii") != source_hash():
             return None, f"{path.name} was built from another _kernels.c (rebuild it)"
-        for name, args, res in (("scv_shape_values", (i, p, p, d, d, d, d, p, p, p, i, p, p), i),
-                                ("scv_root", (i, p, p), d),
-                                ("scv_rt_values", (p, i), i),
-                                ("scv_rt_quad", (p, i, d, d, d, d, d, d), d),
-                                ("scv_sets_select", (p, d), i),
-                                ("scv_sets_contracts", (p, d, d), i),
-                                ("scv_vote", (p, p, p, p, p), None)):
+        for name, args, res in _SIGNATURES:
             fn = getattr(lib, name)
             fn.argtypes, fn.restype = args, res
     except (OSError, AttributeError, UnicodeDecodeError) as exc:
@@ -143,9 +143,6 @@ class _Context(ctypes.Structure):
         return self
 
 
-_P, _D, _I = ctypes.c_void_p, ctypes.c_double, ctypes.c_int
-
-
 class RtContext(_Context):
     """``rt_ctx`` of ``_kernels.c`` (the real-time strategy's sample)."""
 
@@ -170,13 +167,11 @@ def context(cls: type, **values) -> tuple[_Context, ctypes.c_void_p]:
     return ctx, ctypes.cast(ctypes.pointer(ctx), ctypes.c_void_p)
 
 
-if os.environ.get("SCV_QMM_KERNELS", "1") == "0":
-    LIB, _DESCRIPTION = None, "numpy forms, the same numbers, slower: SCV_QMM_KERNELS=0"
-else:
-    LIB, _why = _load(None)
-    _DESCRIPTION = (f"compiled kernels ({LIB_NAME}, source {source_hash()})" if LIB is not None
-                    else f"numpy forms, the same numbers, slower: {_why}")
 # LIB: the loaded library, or None (the numpy forms run)
+LIB, _why = (None, "SCV_QMM_KERNELS=0") if os.environ.get("SCV_QMM_KERNELS", "1") == "0" \
+    else _load(None)
+_DESCRIPTION = (f"compiled kernels ({LIB_NAME}, source {LIB.scv_kernels_hash().decode()})"
+                if LIB is not None else f"numpy forms, the same numbers, slower: {_why}")
 
 
 if __name__ == "__main__":  # python fmu_controller/scv_qmm/kernels.py: build next to it

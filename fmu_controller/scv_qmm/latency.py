@@ -144,8 +144,7 @@ class LatencyDetector:
         ss = dot(s, s)
         p1 = mv(Phi, self._x[0]) + mv(Gd, xd) + mv(G, u1 - self.u_trim)
         e = self.W * (x - p1)
-        with np.errstate(all="ignore"):              # s = 0: alpha is not used
-            alpha = dot(s, e) / ss if ss != 0.0 else math.nan
+        alpha = dot(s, e) / ss if ss != 0.0 else math.nan   # s = 0: alpha is not used
         r = e - alpha * s
         return ss, alpha, dot(r, r)
 

@@ -15,8 +15,9 @@ scale ``c > 0``, take ``gamma = c``, ``(Q, W, Y, X) = c S``:
 * (19)'s bound gives ``c <= c_max = min_j tail_j^2 / X0_jj``; (20) is the box on ``u``.
 
 So the best ``gamma`` of a shape is ``min phi(u)`` over the box (a 2-D box QP, closed form),
-feasible when ``<= c_max``. Every shape is evaluated at every sample (one product of the
-stacked ``Q0^-1``); the smallest feasible one is taken, ``c`` backed off by ``1e-8`` relative,
+feasible when ``<= c_max``. Every shape is evaluated at every sample (``[G | f]' Q0^-1
+[G | f]`` per shape, one compiled call, :mod:`scv_qmm.kernels`); the smallest feasible one is
+taken, ``c`` backed off by ``1e-8`` relative,
 and (17) is checked for that sample (its Schur complement, the same acceptance as the
 eigenvalue test). Candidates failing are skipped (up to :data:`MAX_TRIES`, then the previous
 certified shape, the candidate of the recursive-feasibility argument); when none is certified
@@ -38,10 +39,10 @@ from collections.abc import Callable
 import numpy as np
 
 from .certificate import TOL_U, Certificate, Solution
+from .kernels import LIB, RtContext, context, dot, mv
 from .lmi import arrow, lmi17_parts, np_bmat, psd_sqrt
 from .realtime_shapes import RealtimeSolution, box_qp, schur17, shape_certificate
 from .realtime_table import REGENERATE, RealtimeTableError, ShapeTable
-from .kernels import LIB, RtContext, context, dot, mv
 from .solver import SolveOutcome, SolveRequest
 
 __all__ = ["RealtimeStrategy", "RealtimeSolution", "RealtimeTableWarning", "MAX_TRIES",
@@ -167,11 +168,9 @@ class RealtimeStrategy:
                   self._F0, self._Kq, self._Kw, self._worst):
             a.flags.writeable = False
         self._shapes = (self._Q0, self._W0, self._Y0, self._X0)
-        self._R = self.R
         R = 0.5 * (self.R + self.R.T)
         self._Rd = np.array([self.R[0, 0], self.R[1, 1]])
         self._r01 = 0.5 * (self.R[0, 1] + self.R[1, 0])
-        self._Rdf = (float(self._Rd[0]), float(self._Rd[1]))
         self._Rf = (float(R[0, 0]), float(R[0, 1]), float(R[1, 1]))
         self._NbT = np.ascontiguousarray(self.Nb.T)
         self._Q1c = np.ascontiguousarray(self.Q1)
@@ -191,7 +190,8 @@ class RealtimeStrategy:
         if LIB is not None and n and self.d <= 64 and r <= 16:
             self._ctx, self._ctxp = context(
                 RtContext, n=n, d=self.d, r=r, Qi16=self._Qi16, Wi=self._Wi, Kq=self._Kq16,
-                Kw=self._Kwf, NbT=self._NbT, Q1=self._Q1c, R00=self._Rdf[0], R11=self._Rdf[1],
+                Kw=self._Kwf, NbT=self._NbT, Q1=self._Q1c, R00=float(self._Rd[0]),
+                R11=float(self._Rd[1]),
                 r01=float(self._r01), xs=self._xsb, Phi=self._Phib, Gd=self._Gdb, G=self._Gb,
                 box=self._box, cmax=self._cmaxb, f=self._f, S=self._S, q=self._q, P=self._P,
                 wis=self._wis, vals=self._vals, U=self._U)
@@ -239,9 +239,9 @@ class RealtimeStrategy:
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Best ``gamma`` of every shape for one sample (the 2-D box QP in closed form).
 
-        ``phi_S(u) = u'Hu + 2 g'u + c0`` per shape, from the products of the stacked
-        ``Q0^-1`` with the outer products of ``[G | f]`` (``f = Phi x(k) + Gd x(k-d)``), then
-        the closed form of every shape (:func:`closed_form_values`). The compiled twin
+        ``phi_S(u) = u'Hu + 2 g'u + c0`` per shape, from ``[G | f]' Q0^-1 [G | f]`` (``f = Phi
+        x(k) + Gd x(k-d)``) and ``W0^-1 . S``, then the closed form of every shape
+        (:func:`closed_form_values`). The compiled twin
         (``scv_rt_values`` of :mod:`scv_qmm.kernels`) gives the same numbers, bit for bit.
 
         Parameters
@@ -427,7 +427,7 @@ def closed_form_values(P: np.ndarray, wis: np.ndarray, wq: float, Rd: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray]:
     """``min phi`` over the box and its minimiser per shape, from the sample's products.
 
-    ``P`` (N, 9): ``Q0^-1`` against the outer products of ``[G | f]`` (column ``3a + b``);
+    ``P`` (N, 9): ``[G | f]' Q0^-1 [G | f]`` per shape, row-major 3x3 (entry ``3a + b``);
     ``wis``: ``W0^-1 . S`` per shape; ``phi_S(u) = u'Hu + 2 g'u + c0`` with ``H = [[P0 + R00,
     P1 + r01], [., P4 + R11]]``, ``g = (P2, P5)``, ``c0 = P8 + wis + wq``. The numpy form of
     ``scv_shape_values`` in ``_kernels.c`` (the reference it is tested against, bit for bit;

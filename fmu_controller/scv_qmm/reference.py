@@ -142,11 +142,7 @@ class QuinticPlanner:
         """
         c = self.coef
         if np.ndim(t) == 0:  # one sample: Horner in floats, the same operations as polyval
-            s = float(t) - self.t0
-            if s >= self.Tm:
-                return np.array([self.target, 0.0, 0.0, 0.0])
-            s = max(s, 0.0)
-            return np.array([_horner(a, s) for a in (c, self._d1, self._d2, self._d3)])
+            return np.array(self._derivs1(t))
         s = np.clip(np.asarray(t, dtype=float) - self.t0, 0.0, self.Tm)
         P = np.polynomial.polynomial
         out = np.array([P.polyval(s, c), P.polyval(s, self._d1), P.polyval(s, self._d2),
@@ -185,7 +181,7 @@ class QuinticPlanner:
         if c is not None:
             P = np.polynomial.polynomial
             self._d1, self._d2, self._d3 = P.polyder(c, 1), P.polyder(c, 2), P.polyder(c, 3)
-            # the four polynomials' coefficients as floats, highest first, for _horner
+            # the four polynomials' coefficients as floats, highest first (_horner)
             self._rev = tuple(tuple(float(a) for a in q[::-1])
                               for q in (c, self._d1, self._d2, self._d3))
             s = np.linspace(0.0, self.Tm, _N_GRID)
@@ -209,13 +205,14 @@ class QuinticPlanner:
         return x_ref, self.model.feed_forward(q_r, dq_r)
 
     def _derivs1(self, t: float) -> tuple[float, float, float, float]:
-        """:meth:`_derivs` at one time, as floats (the same operations)."""
+        """``(z, dz, ddz, dddz)`` of the plan at one time ``t`` [s], as floats (Horner; held at
+        the end point after ``t0 + Tm``)."""
         s = float(t) - self.t0
         if s >= self.Tm:
             return self.target, 0.0, 0.0, 0.0
         s = max(s, 0.0)
         c, d1, d2, d3 = self._rev
-        return _horner_rev(c, s), _horner_rev(d1, s), _horner_rev(d2, s), _horner_rev(d3, s)
+        return _horner(c, s), _horner(d1, s), _horner(d2, s), _horner(d3, s)
 
     def _ff1(self, q_r: float, dq_r: float) -> np.ndarray:
         """:meth:`DesignModel.feed_forward` for one sample (the same operations)."""
@@ -287,13 +284,9 @@ class QuinticPlanner:
         self._set_coef(coef)
 
 
-def _horner(c: np.ndarray, s: float) -> float:
-    """``sum_j c[j] s^j`` by Horner's rule in the order of ``numpy.polynomial.polyval``."""
-    return _horner_rev(tuple(float(a) for a in c[::-1]), s)
-
-
-def _horner_rev(r: tuple, s: float) -> float:
-    """:func:`_horner` of the coefficients ``r`` as floats, highest degree first."""
+def _horner(r: tuple, s: float) -> float:
+    """``sum_j c_j s^j`` by Horner's rule in the order of ``numpy.polynomial.polyval``, the
+    coefficients ``r`` as floats, highest degree first."""
     v = r[0]
     for a in r[1:]:
         v = a + v * s
