@@ -250,9 +250,13 @@ class HardenedSlave(Fmi2Slave):
         try:
             return fn()
         except Exception as exc:  # noqa: BLE001 - the point is to contain anything
-            tb = traceback.format_exc(limit=3)
-            self._fail(f"{what} failed: {type(exc).__name__}: {exc}\n{tb}")
+            self._contained(what, exc)
             return default
+
+    def _contained(self, what: str, exc: Exception) -> None:
+        """Log ``exc``, caught while doing ``what``, as this call's error (see ``_guard``)."""
+        tb = traceback.format_exc(limit=3)
+        self._fail(f"{what} failed: {type(exc).__name__}: {exc}\n{tb}")
 
     # ------------------------------------------------------------------ life cycle
     def exit_initialization_mode(self) -> None:
@@ -279,8 +283,7 @@ class HardenedSlave(Fmi2Slave):
         try:                  # _guard inline: no closure and one frame less per step
             reason = self.on_step(current_time, step_size)
         except Exception as exc:  # noqa: BLE001 - the point is to contain anything
-            tb = traceback.format_exc(limit=3)
-            self._fail(f"doStep failed: {type(exc).__name__}: {exc}\n{tb}")
+            self._contained("doStep", exc)
             reason = "error"
         if reason is not None:
             self._pending.clear()
@@ -335,22 +338,22 @@ class HardenedSlave(Fmi2Slave):
         names = [spec.name for spec in specs]
         read = (operator.attrgetter(*names), len(names) == 1) if names else \
             ((lambda obj: ()), False)
-        cache = self._readers[kind]
-        if len(cache) >= self._CACHED_LISTS:
-            cache.clear()
-        cache[key] = read
-        return read
+        return self._remember(self._readers[kind], key, read)
 
     def _writer(self, kind: str, key: tuple) -> Optional[tuple]:
+        """The attribute names of the value references ``key``; None when one is unknown, of
+        another type, or has choices to check."""
         specs = [self._by_vr.get(vr) for vr in key]
         if any(spec is None or spec.kind != kind or spec.choices for spec in specs):
             return None
-        names = tuple(spec.name for spec in specs)
-        cache = self._writers[kind]
+        return self._remember(self._writers[kind], key, tuple(spec.name for spec in specs))
+
+    def _remember(self, cache: dict, key: tuple, value: Any) -> Any:
+        """``cache[key] = value``, the cache restarted at :data:`_CACHED_LISTS` lists."""
         if len(cache) >= self._CACHED_LISTS:
             cache.clear()
-        cache[key] = names
-        return names
+        cache[key] = value
+        return value
 
     get_real = _fast_get("Real")
     get_integer = _fast_get("Integer")
