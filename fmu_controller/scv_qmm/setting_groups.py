@@ -51,6 +51,12 @@ def _setting(default, fmu=None, entries=None, used_by=(), choices=None):
                                             "choices": choices})
 
 
+def _vehicle(default: float, unit: str, what: str):
+    """A positive design-model vehicle parameter: FMU parameter ``design-model <what>`` (min 0),
+    on which the vertex models depend."""
+    return _setting(default, fmu=(unit, f"design-model {what}", 0.0), used_by=("vertices",))
+
+
 @dataclass(frozen=True)
 class LoopSettings:
     """Sampling, vertex set, scheduling, mode and latency, fallback."""
@@ -154,31 +160,21 @@ class ShapingSettings:
 class VehicleSettings:
     """The design model's vehicle (nominal parameters, vehicle-model.md)."""
 
-    V: float = _setting(75.0, fmu=("m/s", "design-model forward speed", 0.0), used_by=("vertices",))
+    V: float = _vehicle(75.0, "m/s", "forward speed")
     """Forward speed [m/s]."""
-    L: float = _setting(1.8, fmu=("m", "design-model vehicle length", 0.0), used_by=("vertices",))
+    L: float = _vehicle(1.8, "m", "vehicle length")
     """Vehicle length [m]."""
-    R: float = _setting(0.0508,
-        fmu=("m", "design-model vehicle radius", 0.0),
-        used_by=("vertices",))
+    R: float = _vehicle(0.0508, "m", "vehicle radius")
     """Vehicle radius [m]."""
-    Rn: float = _setting(0.0191,
-        fmu=("m", "design-model cavitator radius", 0.0),
-        used_by=("vertices",))
+    Rn: float = _vehicle(0.0191, "m", "cavitator radius")
     """Cavitator radius [m]."""
-    m: float = _setting(2.0, fmu=("1", "design-model density ratio", 0.0), used_by=("vertices",))
+    m: float = _vehicle(2.0, "1", "density ratio")
     """Vehicle/water density ratio [-]."""
-    n: float = _setting(0.5,
-        fmu=("1", "design-model fin effectiveness", 0.0),
-        used_by=("vertices",))
+    n: float = _vehicle(0.5, "1", "fin effectiveness")
     """Fin effectiveness [-]."""
-    sigma: float = _setting(0.03,
-        fmu=("1", "design-model cavitation number", 0.0),
-        used_by=("vertices",))
+    sigma: float = _vehicle(0.03, "1", "cavitation number")
     """Cavitation number [-]."""
-    Cx0: float = _setting(0.82,
-        fmu=("1", "design-model cavitator drag coefficient", 0.0),
-        used_by=("vertices",))
+    Cx0: float = _vehicle(0.82, "1", "cavitator drag coefficient")
     """Cavitator drag coefficient at sigma = 0 [-]."""
     g: float = _setting(9.81,
         fmu=("m/s2", "design-model gravitational acceleration"),
