@@ -19,17 +19,17 @@ from scv_qmm.model import DesignModel
 
 def test_expm_agrees_with_scipy_on_random_matrices():
     rng = np.random.default_rng(3)
-    degrees = set()
+    decades = set()
     for trial in range(600):
         n = int(rng.integers(1, 11))
-        norm = 10.0 ** rng.uniform(-5, 2.5)             # every Pade degree and up to 2^9 squarings
+        norm = 10.0 ** rng.uniform(-5, 2.5)             # every Pade degree, up to 6 squarings
         A = rng.standard_normal((n, n))
         A *= norm / np.abs(A).sum(axis=0).max()
         E, R = expm(A), sla.expm(A)
         scale = max(np.abs(R).max(), 1.0)
         assert np.abs(E - R).max() <= 1e-11 * scale * max(1.0, norm), (trial, n, norm)
-        degrees.add(min(int(np.log10(norm)) + 5, 7))
-    assert len(degrees) >= 6
+        decades.add(min(int(np.log10(norm)) + 5, 7))
+    assert len(decades) >= 6                            # the norms spread over the range
 
 
 def test_expm_of_special_matrices():
