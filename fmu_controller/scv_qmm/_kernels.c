@@ -4,8 +4,11 @@
  *                      the stacked shapes, the closed-form 2-D box QP of every shape
  *                      (scv_shape_values, RealtimeStrategy's closed_form_values);
  *   scv_rt_quad        the Schur form of (17) in RealtimeStrategy.certificate;
+ *   scv_rt_first       RealtimeStrategy.solve's first candidate (scv_rt_values, the best
+ *                      shape, its scale and certificate's tests) in one call;
  *   scv_sets_select    NestedSets.select (with scv_root, augmented_sets._root);
  *   scv_sets_contracts NestedSets.contracts;
+ *   scv_sets_refine    NestedSets.select_contracts: both in one call;
  *   scv_vote           the prediction test of LatencyDetector.observe.
  *
  * Each does exactly the IEEE operations of its numpy form in the same order, so the results
@@ -231,6 +234,12 @@ typedef struct {
     const double *cmax;                           /* in: n (tail bound per shape) */
     double *f, *S, *q;                            /* out: 4, r*r, 1: the sample's terms */
     double *P, *wis, *vals, *U;                   /* out: n x 9, n, n, n x 2 */
+    /* scv_rt_first: */
+    const double *X0d;                            /* n x 2: diag X0 per shape */
+    double backoff, gfloor, tol, tol_u;           /* BACKOFF, GAMMA_FLOOR, cert tol, TOL_U */
+    double C00, C01, C11;                         /* R, symmetrised */
+    double *tail;                                 /* in: 2 */
+    double *first;                                /* out: k, c, e17 */
 } rt_ctx;
 
 /* The sample's terms f = Phi x0 + Gd xd, S = sum_i r_i r_i' (r_i = Nb' x_i, i < d),
@@ -290,6 +299,51 @@ double scv_rt_quad(const rt_ctx *c, int k, double u0, double u1, double C00, dou
     mv(c->Kq + 16 * k, 4, 4, m, g);
     return ((c->q[0] + C00 * u0 * u0 + 2.0 * C01 * u0 * u1 + C11 * u1 * u1) / (1.0 + tol)
             + dot(m, g, 4)) + dot(c->Kw + (long)r * r * k, c->S, r * r);
+}
+
+/* RealtimeStrategy.solve's first candidate in one call: scv_rt_values (full = 0), the shape k
+ * of the smallest value (numpy's argmin: the first NaN, else the first minimum), its scale
+ * c = min(max(v (1 + backoff), gfloor), cmax_k), at least v (_candidate), and the tests of
+ * RealtimeStrategy.certificate on (k, c, U_k): finite, the Schur margin of (17), (19), (20).
+ * Returns 1 when all pass (first = k, c, e17), 0 when not (vals, U as scv_rt_values left
+ * them: the caller's general path takes over), -1 as scv_rt_values. */
+int scv_rt_first(rt_ctx *c)
+{
+    const int n = c->n;
+    if (scv_rt_values(c, 0) < 0)
+        return -1;
+    if (n < 1)
+        return 0;
+    int k = 0;
+    double v = c->vals[0];
+    for (int i = 0; i < n && !isnan(v); i++)
+        if (isnan(c->vals[i]) || c->vals[i] < v) {
+            k = i;
+            v = c->vals[i];
+        }
+    if (!isfinite(v))
+        return 0;
+    double t = v * (1.0 + c->backoff);
+    double m = c->gfloor > t ? c->gfloor : t;     /* Python's max(t, floor), min(m, cmax) */
+    double g = c->cmax[k] < m ? c->cmax[k] : m;
+    if (g < v)
+        g = v;
+    const double u0 = c->U[2 * k], u1 = c->U[2 * k + 1], tol = c->tol;
+    if (!(isfinite(g) && g > 0.0 && isfinite(u0) && isfinite(u1)))
+        return 0;
+    double margin = g * (1.0 + tol) - scv_rt_quad(c, k, u0, u1, c->C00, c->C01, c->C11, tol);
+    if (!(margin >= 0.0))
+        return 0;
+    const double t0 = c->tail[0], t1 = c->tail[1], *X0 = c->X0d + 2 * k, *b = c->box;
+    if (g * X0[0] > t0 * t0 * (1.0 + tol) + 1e-300 || g * X0[1] > t1 * t1 * (1.0 + tol) + 1e-300)
+        return 0;
+    if (u0 < b[0] - c->tol_u || u1 < b[1] - c->tol_u || u0 > b[2] + c->tol_u
+            || u1 > b[3] + c->tol_u)
+        return 0;
+    c->first[0] = (double)k;
+    c->first[1] = g;
+    c->first[2] = margin / g - tol;
+    return 1;
 }
 
 /* The augmented sets' per-sample context (NestedSets). Limits: n * n <= 1024, nv * n <= 1024. */
@@ -388,6 +442,18 @@ int scv_sets_contracts(sets_ctx *c, double level, double a)
             return 0;
     }
     return 1;
+}
+
+/* NestedSets.select_contracts: scv_sets_select, then inside a member scv_sets_contracts of u at
+ * the selected level; the selection's code, plus 4 when u contracts (-1: sizes beyond the
+ * limits). */
+int scv_sets_refine(sets_ctx *c, double a)
+{
+    int where = scv_sets_select(c, a);
+    if (where <= 0)
+        return where;
+    int ok = scv_sets_contracts(c, c->out[0], a);
+    return ok < 0 ? -1 : where + 4 * ok;
 }
 
 /* LatencyDetector.observe's prediction test, with the previous sample's model (Phi, Gd, G) and

@@ -128,6 +128,20 @@ class NestedSets:
         u = mv(Z0 + mu * Z1, y / (1.0 + mu * lam))
         return Selection(True, j + 1.0 - mu, u, g[0] / a2)
 
+    def select_contracts(self, xi: np.ndarray, a: float, du: np.ndarray
+                         ) -> tuple[Selection, bool]:
+        """:meth:`select`, and whether ``du`` maps ``xi`` into the selected member (scaled
+        by ``a``; :meth:`contracts`, False outside every member): one compiled call."""
+        if self._ctx is not None and xi.shape == self._xib.shape:
+            self._xib[:] = xi
+            self._ub[:] = du
+            where = self._lib.scv_sets_refine(self._ctxp, a)   # select's code, + 4: contracts
+            if where >= 0:
+                level, u0, u1, value = self._out.tolist()
+                return Selection(where & 3 > 0, level, np.array([u0, u1]), value), where >= 4
+        sel = self.select(xi, a)
+        return sel, sel.certified and self.contracts(xi, du, sel.level, a)
+
     def member_value(self, xi: np.ndarray, level: float, a: float = 1.0) -> float:
         """``xi' Q(level)^-1 xi / a^2`` of the member ``level`` (``<= 1``: ``xi`` inside it)."""
         if level >= self.N - 1:

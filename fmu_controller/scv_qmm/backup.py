@@ -167,15 +167,16 @@ class AugmentedBackup:
         if status not in _ONLINE:
             return None                                   # bad input: held command
         a = self.sets.scale(ref.tail)
-        sel = self.sets.select(xi, a)
         if status == Status.CERTIFIED:
+            sel, contracts = self.sets.select_contracts(xi, a, u - ref.u_ff)
             if not sel.certified:
                 return u, status, True, f"LK: {detail}; outside the augmented sets", -1.0
-            if self.sets.contracts(xi, u - ref.u_ff, sel.level, a):
+            if contracts:
                 return u, status, True, (f"LK: {detail}; contracts augmented level "
                                          f"{sel.level:.4f}"), float(sel.level)
             lk = "LK command does not contract the augmented set"
         else:
+            sel = self.sets.select(xi, a)
             lk = f"LK: {detail}"
         u_set, how = self.law(ref.u_ff, sel)
         u_set = np.clip(u_set, -u_max, u_max)

@@ -46,8 +46,10 @@ _SIGNATURES = (("scv_shape_values", (_I, _P, _P, _D, _D, _D, _D, _P, _P, _P, _I,
                ("scv_root", (_I, _P, _P), _D),
                ("scv_rt_values", (_P, _I), _I),
                ("scv_rt_quad", (_P, _I, _D, _D, _D, _D, _D, _D), _D),
+               ("scv_rt_first", (_P,), _I),
                ("scv_sets_select", (_P, _D), _I),
                ("scv_sets_contracts", (_P, _D, _D), _I),
+               ("scv_sets_refine", (_P, _D), _I),
                ("scv_vote", (_P, _P, _P, _P, _P), None))
 """The library's functions: ``(name, argtypes, restype)``."""
 
@@ -58,7 +60,7 @@ def source_hash(path: Path = SOURCE) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
-CFLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-std=c99")
+CFLAGS = ("-O3", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-std=c99")
 
 
 def build(dest: Path | None = None, cc: str | None = None) -> Path:
@@ -150,7 +152,9 @@ class RtContext(_Context):
         [(k, _P) for k in ("Qi16", "Wi", "Kq", "Kw", "NbT", "Q1")] + \
         [(k, _D) for k in ("R00", "R11", "r01")] + \
         [(k, _P) for k in ("xs", "Phi", "Gd", "G", "box", "cmax", "f", "S", "q", "P", "wis",
-                           "vals", "U")]
+                           "vals", "U", "X0d")] + \
+        [(k, _D) for k in ("backoff", "gfloor", "tol", "tol_u", "C00", "C01", "C11")] + \
+        [(k, _P) for k in ("tail", "first")]
 
 
 class SetsContext(_Context):

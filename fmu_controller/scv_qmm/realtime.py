@@ -182,6 +182,7 @@ class RealtimeStrategy:
         self._cmax.flags.writeable = False
         # the sample's data and terms, shared by both forms (scv_qmm.kernels)
         self._xsb, self._box = np.zeros((self.d + 1, 4)), np.zeros(4)   # box: lo0 lo1 hi0 hi1
+        self._tail, self._first = np.zeros(2), np.zeros(3)   # scv_rt_first: in, out
         self._Phib, self._Gdb, self._Gb = np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 2))
         self._f, self._S, self._q = np.zeros(4), np.zeros(r * r), np.zeros(1)
         self._P, self._wis = np.zeros((n, 9)), np.zeros(n)
@@ -194,7 +195,9 @@ class RealtimeStrategy:
                 R11=float(self._Rd[1]),
                 r01=float(self._r01), xs=self._xsb, Phi=self._Phib, Gd=self._Gdb, G=self._Gb,
                 box=self._box, cmax=self._cmaxb, f=self._f, S=self._S, q=self._q, P=self._P,
-                wis=self._wis, vals=self._vals, U=self._U)
+                wis=self._wis, vals=self._vals, U=self._U, X0d=self._X0d, backoff=BACKOFF,
+                gfloor=GAMMA_FLOOR, tol=self.tol, tol_u=TOL_U, C00=self._Rf[0],
+                C01=self._Rf[1], C11=self._Rf[2], tail=self._tail, first=self._first)
 
     # -- online ---------------------------------------------------------------------------
     def _load(self, req: SolveRequest) -> None:
@@ -285,19 +288,36 @@ class RealtimeStrategy:
         exactly: it is the candidate of the recursive-feasibility argument
         (docs/realtime.md). ``check`` (the full :func:`~scv_qmm.certificate.certify`) is part
         of the strategy interface; the certificate used here (:meth:`certificate`) rebuilds
-        the sample-dependent LMI (17) and is identical to it in value up to roundoff.
+        the sample-dependent LMI (17) and is identical to it in value up to roundoff. With the
+        compiled kernels the first candidate (values, choice, scale, certificate) is one call,
+        ``scv_rt_first``, the same numbers as the numpy path below it.
         """
         t0 = time.perf_counter()
-        vals, U, cmax = self.shape_values(req, full=False)
+        if self._ctx is not None:
+            cmax = self._cmax_of(req.tail)
+            self._load(req)
+            self._tail[:] = req.tail
+            if self._lib.scv_rt_first(self._ctxp) == 1:   # the first candidate, certified
+                kf, c, e17 = self._first.tolist()
+                k = int(kf)
+                return self._outcome(k, self.solution(k, c, self._U[k]),
+                                     self._cert(k, e17, ""), 1, t0)
+            vals, U = self._vals.copy(), self._U.copy()    # as shape_values(req, False)
+        else:
+            vals, U, cmax = self.shape_values(req, full=False)
         k = int(vals.argmin())              # the first candidate (unless all are infeasible)
         cert = None
         if math.isfinite(float(vals[k])):
             sol, cert = self._candidate(k, vals, U, cmax, req)
             if cert.ok:
-                self.last_tries = 1
-                return (SolveOutcome("solved", sol, self._details[k], 1,
-                                     time.perf_counter() - t0), cert)
+                return self._outcome(k, sol, cert, 1, t0)
         return self._solve_rest(req, prev, (vals, U, cmax), k, cert, t0)
+
+    def _outcome(self, k: int, sol: RealtimeSolution, cert: Certificate, tries: int, t0: float
+                 ) -> tuple[SolveOutcome, Certificate]:
+        """The outcome of the certified candidate ``sol`` of shape ``k``, the ``tries``-th."""
+        self.last_tries = tries
+        return SolveOutcome("solved", sol, self._details[k], tries, time.perf_counter() - t0), cert
 
     def _candidate(self, k: int, vals: np.ndarray, U: np.ndarray, cmax: np.ndarray,
                    req: SolveRequest) -> tuple[RealtimeSolution, Certificate]:
@@ -329,9 +349,7 @@ class RealtimeStrategy:
             tried += 1
             sol, cert = self._candidate(k, vals, U, cmax, req)
             if cert.ok:
-                self.last_tries = tried
-                return (SolveOutcome("solved", sol, self._details[k], tried,
-                                     time.perf_counter() - t0), cert)
+                return self._outcome(k, sol, cert, tried, t0)
         self.last_tries = tried
         why = ("no table shape satisfies (17) with (19)/(20) at this sample" if tried == 0
                else f"no candidate certified ({cert.reason})")
@@ -407,19 +425,22 @@ class RealtimeStrategy:
             with np.errstate(all="ignore"):
                 M = self.lmi17_normalised(k, c, sol.u, req)
                 e17 = float(np.linalg.eigvalsh(M)[0]) if np.all(np.isfinite(M)) else -np.inf
-        eig = {**self.shape_eigs[k], "17": e17}
-        worst = min(e17, self._worst_f[k])
         if not margin >= 0.0:
-            return Certificate(False, worst, eig, f"LMI 17 violated ({e17:.3g})")
+            return self._cert(k, e17, f"LMI 17 violated ({e17:.3g})")
         t0, t1 = req.tail.tolist()
         X0, X1 = self._X0t[k]
         if c * X0 > t0 * t0 * (1.0 + tol) + 1e-300 or c * X1 > t1 * t1 * (1.0 + tol) + 1e-300:
-            return Certificate(False, worst, eig, "(19) X_jj exceeds the tail bound")
+            return self._cert(k, e17, "(19) X_jj exceeds the tail bound")
         lo0, lo1 = req.u_lo.tolist()
         hi0, hi1 = req.u_hi.tolist()
         if u0 < lo0 - TOL_U or u1 < lo1 - TOL_U or u0 > hi0 + TOL_U or u1 > hi1 + TOL_U:
-            return Certificate(False, worst, eig, "(20) first move outside the bounds")
-        return Certificate(True, worst, eig, "")
+            return self._cert(k, e17, "(20) first move outside the bounds")
+        return self._cert(k, e17, "")
+
+    def _cert(self, k: int, e17: float, reason: str) -> Certificate:
+        """Shape ``k``'s certificate with (17)'s margin ``e17`` (ok when no ``reason``)."""
+        return Certificate(not reason, min(e17, self._worst_f[k]),
+                           {**self.shape_eigs[k], "17": e17}, reason)
 
 
 def closed_form_values(P: np.ndarray, wis: np.ndarray, wq: float, Rd: np.ndarray, r01: float,

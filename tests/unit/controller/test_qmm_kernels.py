@@ -125,6 +125,41 @@ def test_the_realtime_values_and_certificate_match_the_numpy_forms(lib, monkeypa
     assert verdicts == {True, False}
 
 
+def test_the_realtime_solve_matches_the_numpy_form(lib, monkeypatch):
+    """Whole solves (``scv_rt_first``, the first candidate in one call, and the general path
+    after it): outcome, shape, gamma, move, tries and certificate, bit for bit; a negative
+    certificate tolerance makes candidates fail (17), so the general path after the call is
+    reached."""
+    c_st = _pair(monkeypatch, lib).law0.online.solver
+    np_st = _pair(monkeypatch, None).law0.online.solver
+    rng = np.random.default_rng(12)
+    verts, d, tol0 = c_st.vertices, c_st.d, c_st.tol
+    tries = set()
+    for trial in range(300):
+        tol = tol0 if trial % 3 else -10.0 ** rng.uniform(-7, -5)
+        c_st.tol = np_st.tol = c_st._ctx.tol = tol
+        w = rng.dirichlet(np.ones(len(verts)))
+        current = tuple(sum(wi * v[j] for wi, v in zip(w, verts)) for j in range(3))
+        scale = 10.0 ** rng.uniform(-4, 1)
+        xs = [rng.standard_normal(4) * scale for _ in range(d + 1)]
+        hi = np.abs(rng.standard_normal(2)) * 10.0 ** rng.uniform(-3, 0)
+        lo = -np.abs(rng.standard_normal(2)) * 10.0 ** rng.uniform(-3, 0)
+        req = SolveRequest(xs, current, lo, hi, np.abs(rng.standard_normal(2)) * 0.2)
+        (oa, ca), (ob, cb) = c_st.solve(req, None, None), np_st.solve(req, None, None)
+        assert (oa.kind, oa.solver_status, oa.iterations) == \
+            (ob.kind, ob.solver_status, ob.iterations), f"case {trial}"
+        assert (ca is None) == (cb is None)
+        if oa.solution is not None:
+            sa, sb = oa.solution, ob.solution
+            assert (sa.shape, _bits(sa.gamma)) == (sb.shape, _bits(sb.gamma)), f"case {trial}"
+            assert np.array_equal(_bits(sa.u), _bits(sb.u))
+            assert (ca.ok, ca.reason, _bits(ca.worst)) == (cb.ok, cb.reason, _bits(cb.worst))
+            assert {k: _bits(v) for k, v in ca.min_eigs.items()} == \
+                {k: _bits(v) for k, v in cb.min_eigs.items()}
+        tries.add((oa.kind, oa.iterations))
+    assert {("solved", 1), ("solved", 2), ("failure", 0), ("failure", 3)} <= tries
+
+
 @pytest.mark.parametrize("law", ["law0", "law1"])
 def test_the_sets_select_and_contract_as_the_numpy_forms(lib, monkeypatch, law):
     """Random deviations around every member (inside the innermost, between members,
@@ -133,7 +168,7 @@ def test_the_sets_select_and_contract_as_the_numpy_forms(lib, monkeypatch, law):
     c_sets, np_sets = pick(_pair(monkeypatch, lib)), pick(_pair(monkeypatch, None))
     assert c_sets._ctx is not None and np_sets._ctx is None
     rng = np.random.default_rng(11)
-    where = set()
+    where, contracted = set(), set()
     for trial in range(2000):
         xi = rng.standard_normal(c_sets.n) * 10.0 ** rng.uniform(-4, 0)
         a = float(rng.choice([1.0, rng.uniform(0.05, 1.0), 0.0]))
@@ -146,7 +181,14 @@ def test_the_sets_select_and_contract_as_the_numpy_forms(lib, monkeypatch, law):
         u = s1.u + rng.standard_normal(2) * 10.0 ** rng.uniform(-5, -1)
         if a > 0:
             assert c_sets.contracts(xi, u, level, a) == np_sets.contracts(xi, u, level, a)
+        s1, ok1 = c_sets.select_contracts(xi, a, u)
+        s2, ok2 = np_sets.select_contracts(xi, a, u)
+        assert (s1.certified, _bits(s1.level), _bits(s1.value), ok1) == \
+            (s2.certified, _bits(s2.level), _bits(s2.value), ok2), f"case {trial}"
+        assert np.array_equal(_bits(s1.u), _bits(s2.u)), f"case {trial}"
+        contracted.add(ok1)
     assert where == {-1, 0, 1}                  # outside, between members, innermost
+    assert contracted == {True, False}
 
 
 def _model(w, verts) -> tuple:
