@@ -18,10 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .kernels import LIB, SetsContext, context, mv
+from .records import quick_init
 
 __all__ = ["NestedSets", "Selection"]
 
 
+@quick_init
 @dataclass(frozen=True)
 class Selection:
     """Outcome of :meth:`NestedSets.select`.

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .lmi import delay_gain, lmi17, lmi18, lmi19
+from .records import quick_init
 
 __all__ = ["Solution", "Certificate", "certify", "normalised_min_eig", "normalised_min_eigs",
            "lk_decrease_matrix"]
@@ -60,6 +61,7 @@ class Solution:
         return np.ascontiguousarray(np.linalg.solve(self.Q.T, self.Y.T).T)
 
 
+@quick_init
 @dataclass(frozen=True)
 class Certificate:
     """Outcome of :func:`certify`: ``ok`` and the worst normalised eigenvalue per LMI."""

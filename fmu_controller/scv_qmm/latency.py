@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .kernels import LIB, dot, mv
+from .records import quick_init
 
 __all__ = ["LatencyDetector", "LatencyVotes", "Vote", "FLOOR", "RATIO", "SWITCH_AFTER"]
 
@@ -53,6 +54,7 @@ BAND = 0.1
 of latency reads 0.875, at 7 ms 0.130)."""
 
 
+@quick_init
 @dataclass(frozen=True)
 class Vote:
     """One informative sample: ``alpha``, the nearer latency, and whether it lies between."""

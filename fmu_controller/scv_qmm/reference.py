@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from .model import DesignModel
+from .records import quick_init
 
 __all__ = ["RefPoint", "ConstantPlanner", "RateLimitPlanner", "QuinticPlanner", "govern"]
 
@@ -39,6 +40,7 @@ _N_GRID = 257
 rest of the plan (the tail margin) is taken; evaluated once per plan, not per sample."""
 
 
+@quick_init
 @dataclass(frozen=True)
 class RefPoint:
     """Reference at one sample (see module docstring); SI units, angles in rad."""

@@ -14,10 +14,12 @@ from typing import Protocol
 import numpy as np
 
 from .certificate import Certificate, Solution
+from .records import quick_init
 
 __all__ = ["SolveRequest", "SolveOutcome", "Solver"]
 
 
+@quick_init
 @dataclass(frozen=True)
 class SolveRequest:
     """One sample's problem data (original coordinates, deviations from the reference).
@@ -41,6 +43,7 @@ class SolveRequest:
     tail: np.ndarray
 
 
+@quick_init
 @dataclass(frozen=True)
 class SolveOutcome:
     """Result of a strategy: ``kind`` is ``"solved"``, ``"infeasible"`` or ``"failure"``."""

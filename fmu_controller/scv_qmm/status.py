@@ -11,6 +11,8 @@ from enum import IntEnum
 
 import numpy as np
 
+from .records import quick_init
+
 __all__ = ["Status", "StepResult", "STATUS_NAMES"]
 
 
@@ -65,6 +67,7 @@ STATUS_NAMES = {int(s): s.name for s in Status}
 """Status name per code (counters are kept by name)."""
 
 
+@quick_init
 @dataclass(frozen=True)
 class StepResult:
     """Outcome of one controller sample (SI units, angles in rad).
