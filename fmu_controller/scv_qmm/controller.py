@@ -134,7 +134,7 @@ class QMMController:
         self.model_k: tuple | None = None
         self.reference: RefPoint | None = None
         self.counts = {s.name: 0 for s in Status}
-        self._devs: tuple | None = None     # (ref, x(k), x_r(k), deviations, xi) of _deviations
+        self._devs: tuple | None = None     # (ref, x(k), x_r(k), deviations) of _deviations
 
     def initial_command(self) -> np.ndarray:
         """Command before the first sample: the trim, saturated to ``u_max`` [rad], shape (2,)."""
@@ -195,14 +195,7 @@ class QMMController:
         """Augmented deviation ``xi = [x(k) - x_r(k); ...; x(k-d) - x_r(k-d)]`` (the same
         deviations as the online request); ``ref`` defaults to this sample's reference.
         Read-only (computed once per sample and reference)."""
-        ref = self.reference if ref is None else ref
-        self._deviations(ref)
-        c = self._devs
-        if c[4] is None:
-            xi = np.concatenate(c[3])
-            xi.flags.writeable = False
-            self._devs = c = c[:4] + (xi,)
-        return c[4]
+        return self._deviations(self.reference if ref is None else ref).reshape(-1)
 
     @property
     def measurement(self) -> np.ndarray | None:
@@ -351,19 +344,21 @@ class QMMController:
         return ref, found, tally[0], tally[1]
 
     # -- helpers --------------------------------------------------------------------------
-    def _deviations(self, ref: RefPoint) -> list[np.ndarray]:
-        """``[x(k-i) - x_r(k-i)]``: once per sample and reference (the histories' newest
-        entries are new arrays at every push, so they key the sample)."""
+    def _deviations(self, ref: RefPoint) -> np.ndarray:
+        """``x(k-i) - x_r(k-i)`` as the rows ``i = 0..d`` of one read-only array: once per
+        sample and reference (the histories' newest entries are new arrays at every push, so
+        they key the sample)."""
         x0 = self._xh[0] if self._xh else None
         r0 = self._rh[0] if self._rh else None
         c = self._devs
         if c is not None and c[0] is ref and c[1] is x0 and c[2] is r0:
             return c[3]
-        if self.planner.shape_history:
-            devs = [xm - xr for xm, xr in zip(self._xh, self._rh)]
-        else:
-            devs = [xm - ref.x_ref for xm in self._xh]
-        self._devs = (ref, x0, r0, devs, None)
+        X = np.concatenate(self._xh)
+        R = np.concatenate(self._rh) if self.planner.shape_history else np.tile(ref.x_ref,
+                                                                               len(self._xh))
+        devs = (X - R).reshape(len(self._xh), 4)
+        devs.flags.writeable = False
+        self._devs = (ref, x0, r0, devs)
         return devs
 
     def _push(self, hist: list, x: np.ndarray) -> None:

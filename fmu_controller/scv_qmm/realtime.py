@@ -202,9 +202,7 @@ class RealtimeStrategy:
     # -- online ---------------------------------------------------------------------------
     def _load(self, req: SolveRequest) -> None:
         """Copy the sample's data into the work arrays both forms read."""
-        xsb = self._xsb
-        for i, x in enumerate(req.xs):
-            xsb[i] = x
+        self._xsb[...] = req.xs
         if req.current is not self._loaded:          # else the read-only model of model_at
             Phi, Gd, G = req.current
             self._Phib[...] = Phi

@@ -26,8 +26,9 @@ class SolveRequest:
 
     Attributes
     ----------
-    xs : list of ndarray, shape (4,)
-        ``[x(k), ..., x(k-d)]`` [SI].
+    xs : sequence of ndarray, shape (4,)
+        ``[x(k), ..., x(k-d)]`` [SI]: a list, or the rows of a ``(d + 1, 4)`` array (what the
+        pipeline passes, read-only).
     current : tuple of ndarray
         Current discrete model ``(Phi, Gd, G)``.
     u_lo, u_hi : ndarray, shape (2,)
