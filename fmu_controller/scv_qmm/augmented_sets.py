@@ -13,6 +13,7 @@ References
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,8 +96,8 @@ class NestedSets:
 
     def scale(self, tail: np.ndarray) -> float:
         """Margin scale ``a = min(1, min_c tail_c / m_c)`` for the available margin ``tail``."""
-        r = [t / m for t, m in zip(np.asarray(tail, dtype=float).tolist(), self._margins)]
-        if any(v != v for v in r):
+        r = list(map(operator.truediv, np.asarray(tail, dtype=float).tolist(), self._margins))
+        if any(map(math.isnan, r)):
             return 1.0                      # as min(1.0, nan) of the numpy form
         return float(min(1.0, min(r)))
 
