@@ -353,10 +353,7 @@ class QMMController:
         c = self._devs
         if c is not None and c[0] is ref and c[1] is x0 and c[2] is r0:
             return c[3]
-        X = np.concatenate(self._xh)
-        R = np.concatenate(self._rh) if self.planner.shape_history else np.tile(ref.x_ref,
-                                                                               len(self._xh))
-        devs = (X - R).reshape(len(self._xh), 4)
+        devs = np.subtract(self._xh, self._rh if self.planner.shape_history else ref.x_ref)
         devs.flags.writeable = False
         self._devs = (ref, x0, r0, devs)
         return devs
