@@ -222,7 +222,8 @@ def test_exact_augmented_keeps_a_contracting_lk_step():
 def test_exact_augmented_replaces_a_non_contracting_lk_step(monkeypatch):
     """A certified LK command that does not contract the member is replaced by the set's law."""
     ctl = from_settings(ControllerSettings(mode="exact_augmented", reference="raw"))
-    monkeypatch.setattr(ctl.backup.sets, "contracts", lambda *a, **k: False)
+    sets = ctl.backup.sets
+    monkeypatch.setattr(sets, "select_contracts", lambda xi, a, du: (sets.select(xi, a), False))
     r = ctl.step(0.0, [1.0 - 1e-3, 0.0, 0.0, 0.0], 1.0)
     xi = np.tile([-1e-3, 0.0, 0.0, 0.0], 4)
     assert r.status == Status.CERTIFIED and r.aug_level >= 0 and r.gamma == 0.0

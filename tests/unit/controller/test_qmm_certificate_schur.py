@@ -100,27 +100,44 @@ def test_schur_certificate_matches_the_eigenvalue_test_on_random_cases(polytope)
 
 @pytest.mark.slow
 def test_schur_certificate_matches_on_every_sample_of_the_paper_step():
-    """Default controller (realtime_augmented, latency auto), paper 1 m step, 1250 samples."""
+    """Default controller (realtime_augmented, latency auto), paper 1 m step, 1250 samples.
+
+    Every certificate decision is seen: the Python certificate's (the general path) and every
+    accepted candidate (``_outcome``, also the compiled first candidate of ``scv_rt_first``,
+    which decides without the Python certificate); likewise every contraction decision of
+    ``select_contracts`` (compiled ``scv_sets_refine``) against the per-vertex reference."""
     ctl = make_controller(ControllerSettings())
     law0 = ctl.law0
     st, sets = law0.solver, law0.backup.sets
-    seen, contracts = [], []
-    certificate, contracts_fast = st.certificate, sets.contracts
+    seen, contracts, reqs = [], [], []
+    certificate, contracts_fast = st.certificate, sets.select_contracts
+    solve, outcome = st.solve, st._outcome
 
     def spy(sol, req):
         cert = certificate(sol, req)
         seen.append((sol.shape, sol.gamma, sol.u.copy(), req, cert.ok))
         return cert
 
-    def spy_contracts(xi, u, level, a=1.0):
-        ok = contracts_fast(xi, u, level, a)
-        rho = sets.rho[min(int(np.floor(level)), sets.N - 1)]
-        ref = all(sets.member_value(A @ xi + B @ u, level, a) <= rho * rho
-                  for A, B in sets._models)
-        contracts.append(ok == ref)
-        return ok
+    def spy_solve(req, prev, check):
+        reqs.append(req)
+        return solve(req, prev, check)
 
-    st.certificate, sets.contracts = spy, spy_contracts
+    def spy_outcome(k, sol, cert, tries, t0):
+        seen.append((sol.shape, sol.gamma, sol.u.copy(), reqs[-1], cert.ok))
+        return outcome(k, sol, cert, tries, t0)
+
+    def spy_contracts(xi, a, du):
+        sel, ok = contracts_fast(xi, a, du)
+        if sel.certified:
+            level = sel.level
+            rho = sets.rho[min(int(np.floor(level)), sets.N - 1)]
+            ref = all(sets.member_value(A @ xi + B @ du, level, a) <= rho * rho
+                      for A, B in sets._models)
+            contracts.append(ok == ref)
+        return sel, ok
+
+    st.certificate, sets.select_contracts = spy, spy_contracts
+    st.solve, st._outcome = spy_solve, spy_outcome
     plant = make_plant()
     n_ok = 0
     for k in range(1250):
@@ -134,7 +151,7 @@ def test_schur_certificate_matches_on_every_sample_of_the_paper_step():
             for j in np.nonzero(np.isfinite(vals))[0]:
                 for f in (1.0 + 1e-8, 1.0 - 1e-3, 1.0 + 1e-3):
                     _same(st, int(j), float(vals[j]) * f, U[j], req)
-    st.certificate, sets.contracts = certificate, contracts_fast
+    del st.certificate, sets.select_contracts, st.solve, st._outcome
     assert n_ok >= 1249 and len(seen) >= 1249
     for k, c, u, req, ok in seen:
         assert reference_certificate(st, k, c, u, req)[0] == ok

@@ -232,7 +232,6 @@ def test_fallback_engages_when_every_candidate_fails_and_recovers(monkeypatch):
     ctl = _ctl()
     plant = make_plant(1.0)
     window = range(60, 85)                       # 0.48 .. 0.68 s, mid-manoeuvre
-    real = RealtimeStrategy.certificate
     calls = []
 
     def failing(self, sol, req):
@@ -241,12 +240,16 @@ def test_fallback_engages_when_every_candidate_fails_and_recovers(monkeypatch):
 
     state = {}
 
+    # the injected certificate decides every candidate only on the numpy path: the compiled
+    # first-candidate call (scv_rt_first) does not call it; test_qmm_kernels.py shows both
+    # paths give the same outcomes
     def hook(k):
         if k == window.start:
             state["F"], state["sol"] = ctl._F.copy(), ctl._sol
             monkeypatch.setattr(RealtimeStrategy, "certificate", failing)
+            monkeypatch.setattr(ctl.solver, "_ctx", None)
         if k == window.stop:
-            monkeypatch.setattr(RealtimeStrategy, "certificate", real)
+            monkeypatch.undo()                   # the real certificate and compiled call again
 
     run = _loop(ctl, plant, 1.0, 1.2, hook)
     st = run["status"]
@@ -289,6 +292,10 @@ def test_a_failed_candidate_is_skipped_for_the_next(monkeypatch):
     req = _random_request(ctl, np.random.default_rng(3))
     req = SolveRequest([x] * (ctl.d + 1), req.current, req.u_lo, req.u_hi, req.tail)
     best, _ = ctl.solve(req)
+    # the injected certificate decides every candidate only on the numpy path: the compiled
+    # first-candidate call (scv_rt_first) does not call it; test_qmm_kernels.py shows both
+    # paths give the same outcomes
+    monkeypatch.setattr(ctl.solver, "_ctx", None)
     monkeypatch.setattr(RealtimeStrategy, "certificate", first_fails)
     out, cert = ctl.solve(req)
     assert out.kind == "solved" and out.iterations == 2 and seen[0] == best.solution.shape
@@ -317,6 +324,10 @@ def test_previous_shape_is_tried_when_the_best_candidates_fail(monkeypatch):
             return Certificate(False, -1.0, {}, "forced failure (test)")
         return real(self, sol, r)
 
+    # the injected certificate decides every candidate only on the numpy path: the compiled
+    # first-candidate call (scv_rt_first) does not call it; test_qmm_kernels.py shows both
+    # paths give the same outcomes
+    monkeypatch.setattr(st, "_ctx", None)
     monkeypatch.setattr(RealtimeStrategy, "certificate", only_prev)
     out, cert = st.solve(req, prev, lambda s: _full_cert(ctl, req, s))
     assert out.kind == "solved" and out.solution.shape == kp
