@@ -49,14 +49,16 @@ class FmuRecipe:
     fmi_package: str    # import name of the vendored hardened layer
     resources: tuple = ()   # extra files or folders shipped as resources
     variable_step: bool = True   # canHandleVariableCommunicationStepSize: any h > 0 per doStep
+    kernels: str = ""   # the core's module that builds its _kernels.c (compile_kernels), if any
 
 
 RECIPES = (
     FmuRecipe("SupercavPlant", ROOT / "fmu_plant" / "scv_plant_fmu.py",
-              ROOT / "fmu_plant" / "scv_plant", "scv_plant_fmi"),
+              ROOT / "fmu_plant" / "scv_plant", "scv_plant_fmi", kernels="compiled.py"),
     # one controller sample per doStep: the communication step must equal Ts, so not variable
     FmuRecipe("QMMController", ROOT / "fmu_controller" / "scv_qmm_fmu.py",
-              ROOT / "fmu_controller" / "scv_qmm", "scv_qmm_fmi", variable_step=False),
+              ROOT / "fmu_controller" / "scv_qmm", "scv_qmm_fmi", variable_step=False,
+              kernels="kernels.py"),
 )
 
 # SI base-unit exponents of the units the adapters use (FMI 2.0 BaseUnit attributes).
@@ -86,7 +88,8 @@ def stage(recipe: FmuRecipe, where: Path) -> Path:
     shutil.copy2(recipe.script, where / recipe.script.name)
     shutil.copytree(recipe.core, where / recipe.core.name,
                     ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", "*.so.tmp"))
-    compile_kernels(where / recipe.core.name)
+    if recipe.kernels:
+        compile_kernels(where / recipe.core.name, recipe.kernels)
     # [interop] the C shim's sources (fmu_common/shim/) are compiled by buildtools.shim, not vendored
     shutil.copytree(ROOT / "fmu_common", where / recipe.fmi_package,
                     ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "shim"))
@@ -99,14 +102,17 @@ def stage(recipe: FmuRecipe, where: Path) -> Path:
     return where / recipe.script.name
 
 
-def compile_kernels(package: Path) -> None:
-    """Compile a staged core package's ``_kernels.c`` (the controller's inner loops,
-    :mod:`scv_qmm.kernels`) next to it; the package's own ``build`` holds the flags.
+def compile_kernels(package: Path, loader_name: str) -> None:
+    """Compile a staged core package's ``_kernels.c`` next to it with the ``build`` of its
+    module ``loader_name``, which holds the flags (the controller's inner loops,
+    :mod:`scv_qmm.kernels`; the plant's contact-free chunk, :mod:`scv_plant.compiled`). That
+    module is loaded alone, outside its package: it imports only the standard library and
+    numpy.
 
     Without a C compiler the FMU is built without the library (it then runs the numpy forms:
     the same numbers, slower) and a warning says so.
     """
-    loader = package / "kernels.py"
+    loader = package / loader_name
     if not (package / "_kernels.c").is_file() or not loader.is_file():
         return
     spec = importlib.util.spec_from_file_location(f"_kernels_of_{package.name}", loader)
