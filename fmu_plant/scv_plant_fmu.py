@@ -30,6 +30,7 @@ from scv_plant_fmi.hardened import HardenedSlave as Fmi2Slave
 from scv_plant_fmi.hardened import VarSpec
 
 import scv_plant
+import scv_plant.compiled
 
 
 def _par(name, start, unit, description, vmin=None, vmax=None):
@@ -113,6 +114,7 @@ class SupercavPlant(Fmi2Slave):
             return [str(exc)]
         self._substep_reported = False
         self._h_checked = None
+        self.report(f"contact-free chunks: {scv_plant.compiled.describe()}")
         self._publish()
         return []
 

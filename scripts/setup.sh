@@ -20,7 +20,9 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   .venv/bin/python -m pip install --quiet -e ".[test]" "${pins[@]}"
   echo "$want" > "$stamp"
 fi
-# the controller's compiled inner loops for the source tree (the FMUs get their own build);
-# without a C compiler the controller runs its numpy forms: the same numbers, slower
+# the controller's compiled inner loops and the plant's compiled contact-free chunk for the
+# source tree (the FMUs get their own builds); without a C compiler both run their numpy forms:
+# the same numbers, slower
 .venv/bin/python fmu_controller/scv_qmm/kernels.py
+.venv/bin/python fmu_plant/scv_plant/compiled.py
 .venv/bin/python -c "import fmpy, pythonfmu, cvxpy, clarabel, numpy, scipy; print('setup: environment ready')"

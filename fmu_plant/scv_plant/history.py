@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["hermite", "hermite_weights", "UniformWindow", "DelayBuffer"]
+__all__ = ["hermite", "hermite_interval", "hermite_weights", "UniformWindow", "DelayBuffer"]
 
 
 def hermite(q: np.ndarray, T: np.ndarray, Y: np.ndarray, DR: np.ndarray,
@@ -54,6 +54,14 @@ def hermite(q: np.ndarray, T: np.ndarray, Y: np.ndarray, DR: np.ndarray,
     return h00 * Y[i] + h10 * DR[i] + h01 * Y[i + 1] + h11 * DL[i + 1]
 
 
+def hermite_interval(r: np.ndarray, nw: int) -> np.ndarray:
+    """Window knot ``i`` starting the interval of each position ``r`` (k,) -> (k,) int: row
+    ``q`` of :func:`hermite_weights` is nonzero only in its columns ``3i, 3i+1`` (value and
+    right derivative of knot ``i``) and ``3i+3, 3i+5`` (value and left derivative of
+    ``i+1``)."""
+    return np.minimum(np.floor(r).astype(int), nw - 2)
+
+
 def hermite_weights(r: np.ndarray, nw: int, hk: float) -> np.ndarray:
     """Hermite weights on a uniform window of ``nw`` knots spaced ``hk``.
 
@@ -72,7 +80,7 @@ def hermite_weights(r: np.ndarray, nw: int, hk: float) -> np.ndarray:
         ``W`` with ``values = W @ H[i:i+nw].reshape(3 nw, 3)`` (rows of the reshaped window are
         ``(knot, kind)``, kind 0/1/2 = value/right/left derivative).
     """
-    i = np.minimum(np.floor(r).astype(int), nw - 2)
+    i = hermite_interval(r, nw)
     s = r - i
     s1 = 1.0 - s
     W = np.zeros((r.shape[0], 3 * nw))
@@ -115,6 +123,9 @@ class UniformWindow:
         r = 1.0 - phi + 0.5 * np.arange(2 * m + 1)
         self.W = hermite_weights(r, self.nw, dt)
         """``(2m+1, 3 nw)`` weights of the delayed values at ``j = 0..2m``."""
+        self.interval = hermite_interval(r, self.nw)
+        """``(2m+1,)`` window knot starting the interval of each query (see
+        :func:`hermite_interval`: the four nonzero weights of its row)."""
         w0 = self.W[0]
         i0 = min(int(np.floor(r[0])), self.nw - 2)
         self.first = (i0, float(w0[3 * i0]), float(w0[3 * i0 + 1]),
@@ -139,14 +150,19 @@ class DelayBuffer:
         self.t_init = float(t_init)
         self.y_init = np.array(y_init, dtype=float).reshape(3)
         cap = max(int(capacity), 4)
-        self.T = np.empty(cap)
-        self.H = np.empty((cap, 9))
-        """Knot data ``[Y (3) | DR (3) | DL (3)]`` per row: a window ``H[i:j]`` reshaped to
-        ``(3 (j-i), 3)`` is a view with rows ``(knot, kind)`` and columns ``(z, w, theta)``."""
+        self._alloc(cap)
         self.load(np.array([self.t_init]), self.y_init[None, :], np.zeros((1, 3)),
                   np.zeros((1, 3)))
 
     # ------------------------------------------------------------------ storage
+    def _alloc(self, cap: int) -> None:
+        self.T = np.empty(cap)
+        self.H = np.empty((cap, 9))
+        """Knot data ``[Y (3) | DR (3) | DL (3)]`` per row: a window ``H[i:j]`` reshaped to
+        ``(3 (j-i), 3)`` is a view with rows ``(knot, kind)`` and columns ``(z, w, theta)``."""
+        self.addresses = (self.T.ctypes.data, self.H.ctypes.data)
+        """Data addresses of ``T`` and ``H`` (for the compiled step, which writes knots)."""
+
     @property
     def Y(self) -> np.ndarray:
         """Knot values ``(cap, 3)`` (view)."""
@@ -176,7 +192,7 @@ class DelayBuffer:
         """Replace the content by the given knots (copied; caller validated them)."""
         n = len(T)
         if n > self.T.shape[0]:
-            self.T, self.H = np.empty(2 * n), np.empty((2 * n, 9))
+            self._alloc(2 * n)
         self.T[:n] = T
         self.H[:n, 0:3], self.H[:n, 3:6], self.H[:n, 6:9] = Y, DR, DL
         self.start, self.end = 0, n
@@ -200,9 +216,9 @@ class DelayBuffer:
         cap = self.T.shape[0]
         if n + n_new > cap // 2:
             cap = 2 * (n + n_new)
-        T, H = np.empty(cap), np.empty((cap, 9))
-        T[:n], H[:n] = self.T[s:e], self.H[s:e]
-        self.T, self.H = T, H
+        T, H = self.T, self.H
+        self._alloc(cap)
+        self.T[:n], self.H[:n] = T[s:e], H[s:e]
         self.start, self.end = 0, n
 
     # ------------------------------------------------------------------ queries

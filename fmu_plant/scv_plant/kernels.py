@@ -4,7 +4,8 @@ Inside the cavity (``F_p = 0``) the plant is linear time invariant with a consta
 ``dx/dt = A4 x + c``, ``c = [0, cw, 0, cq]``.  RK4 applied to it is a fixed linear map of
 ``v = [x, cw, cq]``, and so are all its stage states and knot derivatives.  :class:`LinearChunk`
 precomputes those maps for ``m`` substeps of ``dt`` by running RK4 on the identity matrix, so a
-chunk costs one small matrix-vector product.  It is *RK4 itself* (not ``expm``), so it is equal
+chunk costs one small matrix-vector product (applied, screened and written into the delay
+buffer in one call by :mod:`scv_plant.compiled`).  It is *RK4 itself* (not ``expm``), so it is equal
 to the stage-by-stage scheme up to rounding, and it is used only after checking that no stage
 state and no knot of the chunk is within :data:`CONTACT_MARGIN` of the cavity wall.  Otherwise
 the chunk continues, from the first substep that touches, with :func:`contact_loop`, plain-float
@@ -24,6 +25,7 @@ from typing import Sequence
 
 import numpy as np
 
+from . import compiled
 from .history import UniformWindow
 from .params import PlantConstants
 from .planing import PlaningForce, delayed_angles, planing_force
@@ -50,14 +52,24 @@ class LinearChunk:
 
     Attributes
     ----------
-    G : numpy.ndarray, shape (4m + 3(m+1) + 4m+1, 6)
-        Rows: knot states 1..m (4 each), knot derivatives of (z, w, theta) at 0..m (3 each),
-        ``z + L theta`` of the 4 stage states of each substep and of the last knot.
+    G : numpy.ndarray, shape (3 + 9m + m + 4m+1, 6)
+        Rows in the order the step stores them, so that one product gives the delay buffer's
+        rows without rearranging: ``d(z, w, theta)/dt`` at knot 0 (3); per knot 1..m its row of
+        :attr:`DelayBuffer.H <scv_plant.history.DelayBuffer.H>`, ``[z, w, theta | DR | DL]``
+        (9, ``DR = DL``: no input jump inside a chunk); ``q`` at knots 1..m (m);
+        ``z + L theta`` of the 4 stage states of each substep and of the last knot (4m+1).
+        (Each row's product does not depend on where the row sits in ``G``.)
+    rows, q, screen : slice
+        Where the buffer rows of knots 1..m, their ``q`` and the screening rows are in
+        ``G @ v``.
     stage_time : numpy.ndarray of int, shape (4m+1,)
         Index ``j`` of the stage's time ``t0 + j dt/2`` for each screening row.
     window : UniformWindow
-        Delayed-value weights on a uniform history; ``Wz`` (4m+1, 3 nw) maps the window to the
-        delayed ``z`` of each screening row.
+        Delayed-value weights on a uniform history.
+    Wz, Iz : numpy.ndarray, shape (4, 4m+1)
+        The delayed ``z`` of screening row ``j`` is ``sum_k Wz[k, j] Hf[Iz[k, j]]`` (in the
+        order of ``k``) with ``Hf`` the window's rows of ``H`` flattened: the nonzero weights
+        of ``window.W`` for the row's stage time and where their ``z`` values are.
     """
 
     def __init__(self, k: PlantConstants, m: int, dt: float, tau: float) -> None:
@@ -86,28 +98,54 @@ class LinearChunk:
         D.append((At @ S)[:3])
         W.append(dl(S))
         self.m, self.dt = m, dt
-        self.G = np.vstack(X + D + [np.array(W)])
-        self.n_x, self.n_d = 4 * m, 3 * (m + 1)
+        rows = [np.vstack([X[j][:3], D[j + 1], D[j + 1]]) for j in range(m)]
+        self.G = np.vstack([D[0], *rows, np.array([x[3] for x in X]), np.array(W)])
+        self.GT = np.ascontiguousarray(self.G.T)
+        """``G`` transposed (6, 4 + 14m), the layout of the step's product
+        (:func:`scv_plant.compiled.mv`)."""
+        self.rows = slice(3, 3 + 9 * m)
+        self.q = slice(3 + 9 * m, 3 + 10 * m)
+        self.screen = slice(3 + 10 * m, 4 + 14 * m)
         j = np.arange(m)[:, None] * 2 + np.array([0, 1, 1, 2])[None, :]
         self.stage_time = np.append(j.ravel(), 2 * m)
         self.window = UniformWindow(m, dt, tau)
-        self.Wz = np.ascontiguousarray(self.window.W[self.stage_time])
+        # the delayed z of each screening row from the four nonzero weights of its window row
+        # (columns 3i, 3i+1, 3i+3, 3i+5, ascending), at flat offsets into the window's rows
+        i = self.window.interval[self.stage_time]
+        cols = np.stack([3 * i, 3 * i + 1, 3 * i + 3, 3 * i + 5])
+        self.Wz = np.ascontiguousarray(self.window.W[self.stage_time][np.arange(len(i)), cols])
+        self.Iz = np.ascontiguousarray(9 * (cols // 3) + 3 * (cols % 3))
+        self.limit = k.gap - CONTACT_MARGIN
+        """Screening threshold [m]: a stage with ``|z + L theta - z(t-tau)| >= limit`` may
+        touch the wall."""
+        lib = compiled.LIB
+        self.kernel = lib.scv_linear_chunk if lib is not None else None
+        """The compiled ``scv_linear_chunk``, or None (no library: the numpy form runs)."""
+        self.ctx = compiled.ChunkContext.of(self, self.limit) if lib is not None else None
+        """Its context for this chunk (None without the library)."""
 
-    def run(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Apply the map to ``v = [z, w, theta, q, cw, cq]``.
+    def run(self, v: np.ndarray) -> np.ndarray:
+        """Apply the map to ``v = [z, w, theta, q, cw, cq]``: ``G @ v`` in the step's order
+        (:func:`scv_plant.compiled.mv`), shape (4 + 14m,), read through :meth:`knot_rows`,
+        :meth:`state` and :attr:`screen`."""
+        return compiled.mv(self.GT, v)
 
-        Returns
-        -------
-        X : numpy.ndarray, shape (m, 4)
-            Knot states 1..m.
-        D : numpy.ndarray, shape (m+1, 3)
-            ``d(z, w, theta)/dt`` at knots 0..m (contact-free).
-        S : numpy.ndarray, shape (4m+1,)
-            ``z + L theta`` at every stage state and at the last knot.
-        """
-        out = self.G @ v
-        a, b = self.n_x, self.n_x + self.n_d
-        return out[:a].reshape(self.m, 4), out[a:b].reshape(self.m + 1, 3), out[b:]
+    def knot_rows(self, out: np.ndarray) -> np.ndarray:
+        """The delay-buffer rows ``[z, w, theta | DR | DL]`` of knots 1..m (m, 9) (a view)."""
+        return out[self.rows].reshape(self.m, 9)
+
+    def state(self, out: np.ndarray, j: int) -> tuple[float, float, float, float]:
+        """Knot ``j`` (1..m) as ``(z, w, theta, q)`` floats."""
+        r = 3 + 9 * (j - 1)
+        z, w, th = out[r:r + 3].tolist()
+        return z, w, th, float(out[3 + 9 * self.m + j - 1])
+
+    def split(self, out: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``out`` as ``(X (m, 4) knot states 1..m, D (m+1, 3) d(z, w, theta)/dt at knots
+        0..m, S (4m+1,) z + L theta at every stage and the last knot)`` (copies)."""
+        rows = self.knot_rows(out)
+        X = np.column_stack([rows[:, :3], out[self.q]])
+        return X, np.vstack([out[:3], rows[:, 3:6]]), out[self.screen].copy()
 
 
 Knots = list[tuple[float, float, float, float]]

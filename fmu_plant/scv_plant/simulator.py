@@ -25,18 +25,17 @@ from typing import Sequence
 
 import numpy as np
 
+from . import compiled
 from .errors import InputError, ParameterError, PlantError
 from .history import DelayBuffer, UniformWindow
 from .integrator import reference_substeps, substep_count
-from .kernels import CONTACT_MARGIN, LinearChunk, contact_loop
+from .kernels import LinearChunk, contact_loop
 from .lpv import scheduling
 from .params import VehicleParams
 from .planing import planing, planing_force
 from .state import Snapshot, config_vector, pack, unpack
 
 __all__ = ["PlantOutputs", "PlantSimulator", "MAX_SUBSTEPS"]
-
-fmax_reduce = np.fmax.reduce
 
 MAX_SUBSTEPS = 1_000_000
 """Largest number of internal steps one ``step`` call may take (guards against absurd ``h``)."""
@@ -159,6 +158,8 @@ class PlantSimulator:
         self._grids: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._plan: tuple = (None, None)   # the last step's _step_plan
         self._out_windows: dict[float, UniformWindow] = {}
+        self._io = np.zeros(13)   # the chunk kernel's in/out numbers (compiled.linear_chunk_numpy)
+        self._io_addr = compiled.address(self._io)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -251,41 +252,43 @@ class PlantSimulator:
         plan = self._plan
         if plan[0] != h or plan[1] != self.dt:
             plan = self._step_plan(h)
-        _, _, n, dts, m_max, knot_offsets, query_offsets = plan
+        n, dts, m_max = plan[2], plan[3], plan[4]
         t_s = self.time
         if h == self._h:
             anchor, k_new = self._t_anchor, self._k + 1
         else:
             anchor, k_new = t_s, 1
-        knots = t_s + knot_offsets            # t_s + dts * (1..n)
-        knots[-1] = anchor + k_new * h
-        queries = (t_s - self._tau) + query_offsets   # t_s - tau + dts/2 * (0..2n)
+        t_end = anchor + k_new * h
         c = self._c
         b11, b12, b21, b22 = c.b
         cw, cq = b11 * uf + b12 * uc + c.g1, b21 * uf + b22 * uc + c.g2
         buf = self._buf
-        buf.reserve(n + 1, queries[0] - self.dt)
+        buf.reserve(n + 1, (t_s - self._tau) - self.dt)   # the oldest query, less dt
         e0, dr0 = buf.end, buf.H[buf.end - 1, 3:6].copy()
         saved = (self.n_linear, self.n_contact, self._uni_t, self._uni_dts)
         if dts != self._uni_dts:
             self._uni_t, self._uni_dts = t_s, dts
-        x = self._x
-        with np.errstate(all="ignore"):
-            try:
-                i = 0
-                while i < n:
-                    m = min(n - i, m_max)
-                    if self.fast:
-                        x = self._chunk_fast(x, i, m, dts, cw, cq, knots, queries)
-                    else:
-                        times = np.concatenate(([buf.T[buf.end - 1]], knots[i:i + m]))
+        x, checked = self._x, True
+        try:
+            i = 0
+            while i < n:
+                m = min(n - i, m_max)
+                if self.fast:
+                    x, written_finite = self._chunk_fast(x, i, m, n, dts, cw, cq, t_s, t_end)
+                    checked = checked and written_finite
+                else:
+                    with np.errstate(all="ignore"):
+                        times = np.concatenate(([buf.T[buf.end - 1]],
+                                                self._knots(i, m, n, t_s, t_end)))
                         x = tuple(reference_substeps(self.p, buf, np.array(x),
                                                      np.array([uf, uc]), times, dts).tolist())
-                    i += m
-                ok = (math.isfinite(x[0] + x[1] + x[2] + x[3])
-                      and bool(np.isfinite(buf.H[e0 - 1:buf.end]).all()))
-            except (OverflowError, ZeroDivisionError, FloatingPointError):
-                ok = False
+                    checked = False
+                i += m
+            # the buffer held only finite values before the step (set_state checks them)
+            ok = (math.isfinite(x[0] + x[1] + x[2] + x[3])
+                  and (checked or bool(np.isfinite(buf.H[e0 - 1:buf.end]).all())))
+        except (OverflowError, ZeroDivisionError, FloatingPointError):
+            ok = False
         if not ok:
             buf.end = e0
             buf.H[e0 - 1, 3:6] = dr0
@@ -296,8 +299,9 @@ class PlantSimulator:
 
     def _step_plan(self, h: float) -> tuple:
         """What a step of ``h`` needs besides the time: ``(h, dt, n, dts, m_max, dts * (1..n),
-        dts/2 * (0..2n))``, computed once per ``h`` (the products are the ones the knot and
-        query times add to the step's start, so the times are the same floats)."""
+        dts/2 * (0..2n), address of dts * (1..n))``, computed once per ``h`` (the products are
+        the ones the knot and query times add to the step's start, so the times are the same
+        floats)."""
         n = substep_count(h, self.dt)
         if n > MAX_SUBSTEPS:
             raise InputError(f"h = {h!r} s needs {n} internal steps of at most dt = {self.dt!r} s "
@@ -309,8 +313,9 @@ class PlantSimulator:
                 self._grids.clear()
             grid = self._grids[n] = (np.arange(1, n + 1, dtype=float),
                                      np.arange(2 * n + 1, dtype=float))
-        self._plan = (h, self.dt, n, dts, max(1, int(self._tau / dts + 1e-9)), dts * grid[0],
-                      (0.5 * dts) * grid[1])
+        offsets = dts * grid[0]
+        self._plan = (h, self.dt, n, dts, max(1, int(self._tau / dts + 1e-9)), offsets,
+                      (0.5 * dts) * grid[1], compiled.address(offsets))
         return self._plan
 
     def _chunk(self, m: int, dts: float) -> LinearChunk:
@@ -330,48 +335,72 @@ class PlantSimulator:
             return i0
         return -1
 
-    def _write(self, T: np.ndarray, Y: np.ndarray, D: np.ndarray, inner: bool) -> None:
-        """Append knots ``T``/``Y`` (3 cols) with derivatives ``D`` (len(T)+1 rows)."""
-        H, nk = self._buf.H, len(T)
-        e = self._buf.end
-        H[e - 1, 3:6] = D[0]
+    def _append(self, T: np.ndarray, d0: np.ndarray, rows: np.ndarray, inner: bool) -> None:
+        """Append knots ``T`` with their buffer rows ``rows`` (len(T), 9) and set the newest
+        knot's right derivative (and, inside a step, its left one) to ``d0`` (3,)."""
+        buf = self._buf
+        H, e, nk = buf.H, buf.end, len(T)
+        H[e - 1, 3:6] = d0
         if inner:
-            H[e - 1, 6:9] = D[0]
+            H[e - 1, 6:9] = d0
         if nk:
-            self._buf.T[e:e + nk] = T
-            H[e:e + nk, 0:3] = Y
-            H[e:e + nk, 3:6] = D[1:]
-            H[e:e + nk, 6:9] = D[1:]
-            self._buf.end = e + nk
+            buf.T[e:e + nk] = T
+            H[e:e + nk] = rows
+            buf.end = e + nk
 
-    def _chunk_fast(self, x, i: int, m: int, dts: float, cw: float, cq: float,
-                    knots: np.ndarray, queries: np.ndarray):
+    def _knots(self, i: int, k: int, n: int, t_s: float, t_end: float) -> np.ndarray:
+        """Times of knots ``i+1..i+k`` of a step of ``n`` substeps from ``t_s`` (the last
+        knot of the step is ``t_end``, the integer-count time)."""
+        times = t_s + self._plan[5][i:i + k]
+        if i + k == n:
+            times[-1] = t_end
+        return times
+
+    def _chunk_fast(self, x, i: int, m: int, n: int, dts: float, cw: float, cq: float,
+                    t_s: float, t_end: float) -> tuple[tuple, bool]:
+        """Advance ``m`` substeps from knot ``i`` of the step of ``n`` from ``t_s``.
+
+        The linear map and its screening in one kernel call (:mod:`scv_plant.compiled`: the C
+        library or its numpy twin, the same bits), then, if a stage comes within
+        :data:`~scv_plant.kernels.CONTACT_MARGIN` of the wall, :func:`contact_loop` from that
+        substep on.
+        Returns the new state and whether everything written was checked finite.
+        """
         c, buf = self._c, self._buf
         lc = self._chunk(m, dts)
-        X, D, S = lc.run(np.array((*x, cw, cq)))
         i0 = self._window_start(lc.window.lo, dts)
-        if i0 >= 0:
-            win = buf.H[i0:i0 + lc.window.nw].reshape(-1, 3)
-            S = S - lc.Wz @ win[:, 0]
+        zd = None
+        if i0 < 0:   # the history is not uniform over the window: interpolate it
+            q = (t_s - self._tau) + self._plan[6][2 * i:2 * (i + m) + 1]
+            with np.errstate(all="ignore"):
+                zd = buf.interp_z(q)[lc.stage_time]
+        io, e = self._io, buf.end
+        io[0:8] = (*x, cw, cq, t_s, t_end)
+        if lc.kernel is not None:
+            ks = lc.kernel(
+                lc.ctx, self._io_addr, self._plan[7] + 8 * i, n - i,
+                None if zd is None else compiled.address(zd), *buf.addresses, e, i0, i > 0)
         else:
-            q = queries[2 * i:2 * (i + m) + 1]
-            S = S - buf.interp_z(q)[lc.stage_time]
-        absS, limit = np.abs(S), c.gap - CONTACT_MARGIN
-        if not fmax_reduce(absS) >= limit:    # no |S| >= limit (fmax skips NaN, as >= does)
-            self._write(knots[i:i + m], X[:, :3], D, i > 0)
+            ks = compiled.linear_chunk_numpy(lc, lc.limit, io, self._plan[5][i:], n - i, zd,
+                                             buf.T, buf.H, e, i0, i > 0)
+        buf.end = e + ks
+        z, w, th, qk, finite = io[8:13].tolist()
+        x = (z, w, th, qk)
+        if ks == m:
             self.n_linear += 1
-            return tuple(X[-1].tolist())
-        bad = absS >= limit
-        ks = int(bad.argmax()) // 4
-        delayed = (lc.window.W @ win)[2 * ks:] if i0 >= 0 else buf.interp(q[2 * ks:])
-        if ks:
-            self._write(knots[i:i + ks], X[:ks, :3], D[:ks + 1], i > 0)
-            x = tuple(X[ks - 1].tolist())
-        Xs, Ds = contact_loop(c, x, dts, cw, cq, delayed, self._force)
-        Xa = np.array(Xs) if Xs else np.empty((0, 4))
-        self._write(knots[i + ks:i + m], Xa[:, :3], np.array(Ds), i + ks > 0)
+            return x, finite == 1.0
+        with np.errstate(all="ignore"):
+            delayed = (lc.window.W @ buf.H[i0:i0 + lc.window.nw].reshape(-1, 3))[2 * ks:] \
+                if i0 >= 0 else buf.interp(q[2 * ks:])
+            Xs, Ds = contact_loop(c, x, dts, cw, cq, delayed, self._force)
+            rows = np.empty((len(Xs), 9))
+            if Xs:
+                rows[:, 0:3] = np.array(Xs)[:, :3]
+                rows[:, 3:6] = rows[:, 6:9] = Ds[1:]
+            self._append(self._knots(i + ks, m - ks, n, t_s, t_end), np.array(Ds[0]), rows,
+                         i + ks > 0)
         self.n_contact += 1
-        return Xs[-1] if Xs else x
+        return (Xs[-1] if Xs else x), False
 
     # ------------------------------------------------------------------ outputs
     def delayed(self) -> list[float]:

@@ -197,7 +197,7 @@ def test_linear_chunk_equals_numpy_rk4_without_contact(nominal):
     u = np.array([0.1, 0.03])
     v = np.array([0.01, 0.1, 0.001, 0.02, *(k.MiB @ u + k.MiF)])
     lc = LinearChunk(k, m, dt, p.tau)
-    X, D, S = lc.run(v)
+    X, D, S = lc.split(lc.run(v))
     fn = lambda t: np.array([v[0], v[1], v[2]])  # noqa: E731  (no contact: unused by F_p)
     ref = _rk4_reference(p, v[:4], dt, u, fn, m)
     np.testing.assert_allclose(X, ref, rtol=1e-12, atol=1e-15)
