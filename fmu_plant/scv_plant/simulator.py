@@ -413,8 +413,7 @@ class PlantSimulator:
             i0 = self._window_start(win.lo, dts)
             if i0 >= 0:
                 j, a, b, c, d = win.first
-                H = self._buf.H
-                y0, y1 = H[i0 + j].tolist(), H[i0 + j + 1].tolist()
+                y0, y1 = self._buf.H[i0 + j:i0 + j + 2].tolist()
                 return [a * y0[0] + b * y0[3] + c * y1[0] + d * y1[6],
                         a * y0[1] + b * y0[4] + c * y1[1] + d * y1[7],
                         a * y0[2] + b * y0[5] + c * y1[2] + d * y1[8]]
@@ -431,6 +430,7 @@ class PlantSimulator:
         c, x = self._c, self._x
         xd = self.delayed()
         pl = planing(x, xd, self.p, self._force)
-        pi1, pi3 = scheduling(x, xd, self.p, self._force)
+        # inside the cavity scheduling() is (0, 0) by the same force's contact decision
+        pi1, pi3 = scheduling(x, xd, self.p, self._force) if pl.contact else (0.0, 0.0)
         return (x[0], x[1], x[2], x[3], pl.F_p, int(pl.contact), pi1, pi3, pl.h_imm, pl.alpha,
                 c.Rc, c.dRc, pl.Delta, xd[0], xd[1], xd[2])
