@@ -127,7 +127,7 @@ class UniformWindow:
         """``(2m+1,)`` window knot starting the interval of each query (see
         :func:`hermite_interval`: the four nonzero weights of its row)."""
         w0 = self.W[0]
-        i0 = min(int(np.floor(r[0])), self.nw - 2)
+        i0 = int(self.interval[0])
         self.first = (i0, float(w0[3 * i0]), float(w0[3 * i0 + 1]),
                       float(w0[3 * i0 + 3]), float(w0[3 * i0 + 5]))
         """Query ``j = 0`` as ``(knot offset in window, w_value, w_DR, w_value', w_DL')``."""

@@ -5,9 +5,9 @@ Inside the cavity (``F_p = 0``) the plant is linear time invariant with a consta
 ``v = [x, cw, cq]``, and so are all its stage states and knot derivatives.  :class:`LinearChunk`
 precomputes those maps for ``m`` substeps of ``dt`` by running RK4 on the identity matrix, so a
 chunk costs one small matrix-vector product (applied, screened and written into the delay
-buffer in one call by :mod:`scv_plant.compiled`).  It is *RK4 itself* (not ``expm``), so it is equal
-to the stage-by-stage scheme up to rounding, and it is used only after checking that no stage
-state and no knot of the chunk is within :data:`CONTACT_MARGIN` of the cavity wall.  Otherwise
+buffer in one call by :mod:`scv_plant.compiled`).  It is *RK4 itself* (not ``expm``), so it is
+equal to the stage-by-stage scheme up to rounding, and it is used only after checking that no
+stage state and no knot of the chunk is within :data:`CONTACT_MARGIN` of the cavity wall.  Otherwise
 the chunk continues, from the first substep that touches, with :func:`contact_loop`, plain-float
 RK4 with the full planing force of :func:`scv_plant.planing.planing_force` at every stage.
 
@@ -58,7 +58,6 @@ class LinearChunk:
         :attr:`DelayBuffer.H <scv_plant.history.DelayBuffer.H>`, ``[z, w, theta | DR | DL]``
         (9, ``DR = DL``: no input jump inside a chunk); ``q`` at knots 1..m (m);
         ``z + L theta`` of the 4 stage states of each substep and of the last knot (4m+1).
-        (Each row's product does not depend on where the row sits in ``G``.)
     rows, q, screen : slice
         Where the buffer rows of knots 1..m, their ``q`` and the screening rows are in
         ``G @ v``.

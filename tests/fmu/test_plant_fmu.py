@@ -178,3 +178,15 @@ emit({"status": ok, "z": d.get("z")[0]})
     out = run_json(code, str(fmu_dir / "SupercavPlant.fmu"))
     assert out["status"] == [0, 0, 0, 0]
     assert out["z"] == out["z"]
+
+
+def test_the_fmu_runs_and_logs_its_compiled_chunk(fmu_dir):
+    # build_fmus.py compiles scv_plant/_kernels.c into the FMU (it needs gcc for the shim anyway)
+    code = BAD + """
+d.init()
+emit({"status": [d.step(k * 0.008, 0.008) for k in range(3)]})
+"""
+    proc = run_python(code, str(fmu_dir / "SupercavPlant.fmu"))
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout.strip().splitlines()[-1])["status"] == [0, 0, 0]
+    assert "contact-free chunks: compiled kernel (_kernels.so, source " in proc.stdout
