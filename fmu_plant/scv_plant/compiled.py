@@ -16,7 +16,7 @@ the first axis of a C-contiguous product array), which the C code does in the sa
 same bits on every machine and BLAS build. (Summing each row instead, numpy's pairwise order,
 is as deterministic but about twice as slow in numpy for these shapes: many short rows.) The
 step's trajectories differ from the BLAS products' in the last bits only
-(docs/plant.md#compiled-chunk).
+(docs/plant.md, *Compiled chunk*).
 
 The library is optional. :func:`build` compiles it with the machine's C compiler (``cc``;
 ``scripts/setup.sh`` builds it for the source tree with ``python
