@@ -110,11 +110,34 @@ def last_nonzero_time(t: np.ndarray, c: np.ndarray | None) -> float | None:
 
 
 def solve_time_stats(s: np.ndarray | None) -> tuple[float | None, float | None]:
-    """Median and 99th percentile [s] of per-step solve times (row 0 excluded)."""
+    """Median and 99th percentile [s] of per-step solve times (row 0 excluded).
+
+    The values of ``np.median`` and ``np.percentile(.., 99)`` (numpy's default ``linear``
+    method), NaN when a value is NaN, computed from one sorted copy: both numpy functions
+    import ``numpy.ma`` at their first call, 12-15 ms that nothing else of a run needs
+    (issue 15, start-up; ``test_solve_time_stats_are_numpys_median_and_percentile`` pins
+    the equality bit for bit).
+    """
     if s is None or len(s) < 2:
         return None, None
-    s = s[1:]
-    return float(np.median(s)), float(np.percentile(s, 99))
+    v = np.sort(s[1:])
+    if math.isnan(v[-1]):           # np.sort puts NaN last; numpy's answer is then NaN
+        return math.nan, math.nan
+    n, mid = len(v), len(v) // 2
+    median = float(v[mid]) if n % 2 else (float(v[mid - 1]) + float(v[mid])) / 2.0
+    return median, linear_quantile(v, 0.99)
+
+
+def linear_quantile(v: np.ndarray, q: float) -> float:
+    """Quantile ``q`` in [0, 1] of sorted finite values ``v``, shape (n,), n >= 1, as
+    ``np.quantile(v, q)`` computes it (method ``linear``, its two-sided interpolation)."""
+    virtual = (len(v) - 1) * q
+    if virtual >= len(v) - 1:
+        return float(v[-1])
+    i = math.floor(virtual)
+    a, b = float(v[i]), float(v[i + 1])
+    gamma = virtual - i
+    return b - (b - a) * (1.0 - gamma) if gamma >= 0.5 else a + (b - a) * gamma
 
 
 def fallback_counts(status: np.ndarray | None) -> tuple[int | None, dict[str, int]]:

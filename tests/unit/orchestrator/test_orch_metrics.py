@@ -10,6 +10,7 @@ import pytest
 from orchestrator.metrics import (METRIC_KEYS, compute_metrics, fallback_counts,
                                   last_nonzero_time, overshoot_percent, peak_abs_deg,
                                   reference_change, settling_time, solve_time_stats)
+from orchestrator.response import linear_quantile
 
 T = np.round(np.arange(0, 1251) * 0.008, 12)          # 10 s at 8 ms
 
@@ -93,6 +94,24 @@ def test_peaks_contact_solve_times_fallbacks():
     assert med == pytest.approx(np.median(s[1:])) and p99 == pytest.approx(np.percentile(s[1:], 99))
     status = np.array([5, 0, 1, 1, 0, 2])                   # row 0 (t0) is not counted
     assert fallback_counts(status) == (3, {"1": 2, "2": 1})
+
+
+def test_solve_time_stats_are_numpys_median_and_percentile():
+    """Bit for bit what np.median and np.percentile(.., 99) give (computed without them: they
+    import numpy.ma, issue 15), on lengths odd and even, ties, magnitudes over decades."""
+    rng = np.random.default_rng(15)
+    for n in [2, 3, 4, 5, 100, 101, 1250, 1251, 5001]:
+        for s in (rng.lognormal(-8, 2, n), rng.integers(0, 4, n) * 1e-4,
+                  np.full(n, 3e-4), rng.standard_normal(n)):
+            med, p99 = solve_time_stats(s)
+            assert med == float(np.median(s[1:])) and p99 == float(np.percentile(s[1:], 99))
+            v = np.sort(s[1:])
+            for q in (0.0, 0.25, 0.5, 0.9, 0.99, 1.0):
+                assert linear_quantile(v, q) == float(np.quantile(v, q))
+    s = np.r_[0.0, 1e-3, np.nan, 2e-3]
+    assert all(math.isnan(x) for x in solve_time_stats(s))
+    with np.errstate(invalid="ignore"):
+        assert math.isnan(np.median(s[1:])) and math.isnan(np.percentile(s[1:], 99))
 
 
 def test_compute_metrics_is_json_ready_and_tolerates_missing_signals():
