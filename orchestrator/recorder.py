@@ -156,30 +156,51 @@ class Recorder(Observer):
 CSV_BLOCK_ROWS = 20_000
 
 
+def _float_text(values: np.ndarray) -> list[str]:
+    """``repr`` of each value of a float64 column, each distinct bit pattern formatted once.
+
+    ``repr`` was the cost of writing ``result.csv`` (20 of its 25 ms for the paper scenario,
+    issue 15, start-up), and a recorded column mostly repeats a few values: a parameter, a
+    flag, a settled signal (13 of that scenario's 26 columns hold one value, most others
+    about 160 distinct of 1251). Keyed by the bits, not the value, so ``-0.0`` and ``0.0``
+    keep their own text; the text is the same as ``repr`` of every cell (a column of another
+    dtype, in a table not made by a recorder, is formatted cell by cell as it comes).
+    """
+    if values.dtype != np.float64:
+        return list(map(repr, values.tolist()))
+    bits = np.ascontiguousarray(values).view(np.uint64)
+    distinct, index = np.unique(bits, return_inverse=True)
+    if 2 * len(distinct) > len(bits):       # mostly distinct (time, states): format each
+        return list(map(repr, values.tolist()))
+    text = list(map(repr, distinct.view(np.float64).tolist()))
+    return list(map(text.__getitem__, index.tolist()))
+
+
 def _column_text(values: np.ndarray, integer: bool) -> list[str]:
     """Cells of one column: ``repr`` of the float (shortest exact round trip; ``nan``,
     ``inf``, ``-inf``), integer columns as integers where finite."""
-    floats = values.tolist()
     if not integer:
-        return list(map(repr, floats))
+        return _float_text(values)
     finite = np.isfinite(values)
     if finite.all():
         return list(map(str, np.rint(values).astype(np.int64).tolist()))
-    return [str(int(round(v))) if ok else repr(v) for v, ok in zip(floats, finite.tolist())]
+    return [str(int(round(v))) if ok else repr(v)
+            for v, ok in zip(values.tolist(), finite.tolist())]
 
 
 def write_csv(table: Table, path: str | Path) -> None:
     """Write a :class:`Table` as a cross-check style CSV (see the module docstring).
 
     Formatted column by column in blocks of :data:`CSV_BLOCK_ROWS` rows (``map(repr, ...)``
-    over each column instead of one Python call per cell).
+    over each column instead of one Python call per cell, each distinct value of a column
+    formatted once: :func:`_float_text`).
     """
     integer = table.integer or (False,) * len(table.names)
     with open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write(",".join(f'"{n}"' for n in ("time", *table.names)) + "\n")
         for start in range(0, len(table.time), CSV_BLOCK_ROWS):
             stop = start + CSV_BLOCK_ROWS
-            columns = [list(map(repr, table.time[start:stop].tolist()))]
+            columns = [_float_text(table.time[start:stop])]
             columns += [_column_text(table.values[start:stop, j], integer[j])
                         for j in range(len(table.names))]
             fh.write("\n".join(map(",".join, zip(*columns))) + "\n")

@@ -37,6 +37,24 @@ def test_csv_is_cross_check_style_and_round_trips_exactly(tmp_path):
     np.testing.assert_array_equal(back.time, table().time)
 
 
+def test_csv_cells_are_the_repr_of_every_value(tmp_path):
+    """Each distinct value of a column is formatted once (issue 15): the text is still
+    ``repr`` of each cell, -0.0 and 0.0 apart, non-finite values included, in columns that
+    repeat a few values and in columns of distinct ones."""
+    rng = np.random.default_rng(15)
+    n = 301
+    few = rng.choice([0.0, -0.0, 1 / 3, np.nan, np.inf, -np.inf, 1e-300, 2.5e17], n)
+    t = np.arange(n) * 0.008
+    v = np.column_stack([few, rng.standard_normal(n), np.full(n, -0.0), few * 1e-9])
+    path = tmp_path / "r.csv"
+    write_csv(Table(("a.few", "a.distinct", "a.negzero", "a.scaled"), t, v), path)
+    rows = [line.split(",") for line in path.read_text().splitlines()[1:]]
+    assert rows == [[repr(x) for x in row] for row in np.column_stack([t, v]).tolist()]
+    ints = np.zeros((n, 1), dtype=np.int64)            # not a recorder's: as it comes
+    write_csv(Table(("a.int",), t, ints), path)
+    assert path.read_text().splitlines()[1:3] == ["0.0,0", "0.008,0"]
+
+
 def test_read_csv_refuses_bad_files(tmp_path):
     (tmp_path / "a.csv").write_text('"t","x"\n0,1\n')
     (tmp_path / "b.csv").write_text('"time","x"\n0,1,2\n')
