@@ -14,7 +14,6 @@ See ``docs/orchestrator.md`` for the format with an example.
 
 from __future__ import annotations
 
-import difflib
 import math
 import types
 import typing
@@ -264,7 +263,11 @@ def format_path(loc: tuple[Any, ...]) -> str:
 
 
 def suggest(name: str, candidates: typing.Iterable[str]) -> str:
-    """Return ``"; did you mean 'x'?"`` for the closest candidate, or an empty string."""
+    """Return ``"; did you mean 'x'?"`` for the closest candidate, or an empty string.
+
+    ``difflib`` is imported here: only a scenario with a problem needs it (issue 15, start-up).
+    """
+    import difflib
     match = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
     return f"; did you mean '{match[0]}'?" if match else ""
 
