@@ -88,6 +88,7 @@ class LatencyDetector:
         self._in, self._out = np.zeros(22), np.zeros(3)
         self._in[16:18], self._in[18:22] = self.u_trim, self.W
         self._inp, self._outp = self._in.ctypes.data, self._out.ctypes.data
+        self._in16 = self._in[:16]                   # x0, xd, x, u0, u1: written per sample
         self._mkey, self._mptr = None, None     # the model whose addresses _mptr holds
         self.reset()
 
@@ -136,9 +137,7 @@ class LatencyDetector:
                     self._model = Phi, Gd, G = tuple(np.ascontiguousarray(a, dtype=float)
                                                      for a in self._model)
                 self._mkey, self._mptr = self._model, [a.ctypes.data for a in self._model]
-            v = self._in
-            v[0:4], v[4:8], v[8:12] = self._x[0], xd, x
-            v[12:14], v[14:16] = u0, u1
+            np.concatenate((self._x[0], xd, x, u0, u1), out=self._in16)   # v[0:16]
             self._lib.scv_vote(*self._mptr, self._inp, self._outp)
             ss, alpha, rr = self._out.tolist()
             return ss, alpha, rr
