@@ -1,14 +1,18 @@
-"""Helpers for tests: FMU code in a fresh interpreter, the repository's command-line tools."""
+"""Helpers for tests: FMU code in a fresh interpreter, the repository's command-line tools, the
+cores' compiled libraries."""
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+HAVE_CC = shutil.which("cc") is not None or shutil.which("gcc") is not None
+"""A C compiler for the cores' optional libraries (``scv_qmm.kernels``, ``scv_plant.compiled``)."""
 
 
 def load_tool(relpath: str):
@@ -40,3 +44,18 @@ def run_json(code: str, *args: str, **kw):
         raise AssertionError(f"subprocess failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
     lines = [ln for ln in proc.stdout.splitlines() if ln.strip()]
     return json.loads(lines[-1])
+
+
+def fresh_library(loader, folder: Path):
+    """The library of ``loader`` (``scv_qmm.kernels`` or ``scv_plant.compiled``) compiled from
+    the current source into ``folder`` and loaded, so a stale build next to the sources cannot
+    hide a change."""
+    out = loader.load(loader.build(folder))
+    assert out is not None, "the freshly built library did not load"
+    return out
+
+
+def float_bits(a):
+    """The int64 bit patterns of float64 values (comparisons bit for bit, NaN included)."""
+    import numpy as np
+    return np.asarray(a, dtype=np.float64).view(np.int64)

@@ -23,20 +23,15 @@ from scv_qmm.augmented_sets import _root
 from scv_qmm.factory import make_controller
 from scv_qmm.realtime import closed_form_values
 from scv_qmm.solver import SolveRequest
+from support import HAVE_CC, float_bits, fresh_library
 
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                                reason="no C compiler: the controller runs its numpy forms")
+pytestmark = pytest.mark.skipif(not HAVE_CC, reason="no C compiler: the controller runs its numpy forms")
+_bits = float_bits
 
 
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory):
-    out = kernels.load(kernels.build(tmp_path_factory.mktemp("kernels")))
-    assert out is not None, "the freshly built library did not load"
-    return out
-
-
-def _bits(a) -> np.ndarray:
-    return np.asarray(a, dtype=np.float64).view(np.int64)
+    return fresh_library(kernels, tmp_path_factory.mktemp("kernels"))
 
 
 def _ptr(a: np.ndarray) -> int:
@@ -91,6 +86,18 @@ def _pair(monkeypatch, library, mode: str = "realtime_augmented"):
     return make_controller(ControllerSettings(mode=mode))
 
 
+def _random_request(rng, verts: list, d: int, top: float) -> SolveRequest:
+    """A sample's request: any convex model of the polytope, deviations of 1e-4 .. 10^top,
+    bounds that cut or not."""
+    w = rng.dirichlet(np.ones(len(verts)))
+    current = tuple(sum(wi * v[j] for wi, v in zip(w, verts)) for j in range(3))
+    scale = 10.0 ** rng.uniform(-4, top)
+    xs = [rng.standard_normal(4) * scale for _ in range(d + 1)]
+    hi = np.abs(rng.standard_normal(2)) * 10.0 ** rng.uniform(-3, 0)
+    lo = -np.abs(rng.standard_normal(2)) * 10.0 ** rng.uniform(-3, 0)
+    return SolveRequest(xs, current, lo, hi, np.abs(rng.standard_normal(2)) * 0.2)
+
+
 def test_the_realtime_values_and_certificate_match_the_numpy_forms(lib, monkeypatch):
     """Random samples (states over six decades, any convex model of the polytope, bounds that
     cut or not): every shape's value and move, and the (17) margin of every shape at its move
@@ -102,13 +109,7 @@ def test_the_realtime_values_and_certificate_match_the_numpy_forms(lib, monkeypa
     verts, d = c_st.vertices, c_st.d
     verdicts = set()
     for trial in range(120):
-        w = rng.dirichlet(np.ones(len(verts)))
-        current = tuple(sum(wi * v[j] for wi, v in zip(w, verts)) for j in range(3))
-        scale = 10.0 ** rng.uniform(-4, 2)
-        xs = [rng.standard_normal(4) * scale for _ in range(d + 1)]
-        hi = np.abs(rng.standard_normal(2)) * 10.0 ** rng.uniform(-3, 0)
-        lo = -np.abs(rng.standard_normal(2)) * 10.0 ** rng.uniform(-3, 0)
-        req = SolveRequest(xs, current, lo, hi, np.abs(rng.standard_normal(2)) * 0.2)
+        req = _random_request(rng, verts, d, 2)
         full = bool(trial % 2)
         got, want = c_st.shape_values(req, full), np_st.shape_values(req, full)
         for g, w_ in zip(got, want):
@@ -138,13 +139,7 @@ def test_the_realtime_solve_matches_the_numpy_form(lib, monkeypatch):
     for trial in range(300):
         tol = tol0 if trial % 3 else -10.0 ** rng.uniform(-7, -5)
         c_st.tol = np_st.tol = c_st._ctx.tol = tol
-        w = rng.dirichlet(np.ones(len(verts)))
-        current = tuple(sum(wi * v[j] for wi, v in zip(w, verts)) for j in range(3))
-        scale = 10.0 ** rng.uniform(-4, 1)
-        xs = [rng.standard_normal(4) * scale for _ in range(d + 1)]
-        hi = np.abs(rng.standard_normal(2)) * 10.0 ** rng.uniform(-3, 0)
-        lo = -np.abs(rng.standard_normal(2)) * 10.0 ** rng.uniform(-3, 0)
-        req = SolveRequest(xs, current, lo, hi, np.abs(rng.standard_normal(2)) * 0.2)
+        req = _random_request(rng, verts, d, 1)
         (oa, ca), (ob, cb) = c_st.solve(req, None, None), np_st.solve(req, None, None)
         assert (oa.kind, oa.solver_status, oa.iterations) == \
             (ob.kind, ob.solver_status, ob.iterations), f"case {trial}"

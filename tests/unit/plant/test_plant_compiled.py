@@ -21,20 +21,15 @@ import pytest
 
 from scv_plant import PlantError, PlantSimulator, VehicleParams, compiled, trim_inputs
 from scv_plant.kernels import LinearChunk
+from support import HAVE_CC, float_bits, fresh_library
 
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                                reason="no C compiler: the plant runs its numpy form")
+pytestmark = pytest.mark.skipif(not HAVE_CC, reason="no C compiler: the plant runs its numpy form")
+_bits = float_bits
 
 
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory):
-    out = compiled.load(compiled.build(tmp_path_factory.mktemp("kernels")))
-    assert out is not None, "the freshly built library did not load"
-    return out
-
-
-def _bits(a) -> np.ndarray:
-    return np.asarray(a, dtype=np.float64).view(np.int64)
+    return fresh_library(compiled, tmp_path_factory.mktemp("kernels"))
 
 
 def _case(rng, p: VehicleParams, lc: LinearChunk):
