@@ -59,3 +59,20 @@ def float_bits(a):
     """The int64 bit patterns of float64 values (comparisons bit for bit, NaN included)."""
     import numpy as np
     return np.asarray(a, dtype=np.float64).view(np.int64)
+
+
+def assert_bad_libraries_ignored(loader, hash_symbol: str, folder: Path) -> None:
+    """``loader.load`` gives None for an absent file, a file that is no library and a library
+    built from another source (its ``hash_symbol`` returns another hash), and loads one built
+    from the current source."""
+    assert loader.load(folder / "absent.so") is None
+    junk = folder / loader.LIB_NAME
+    junk.write_bytes(b"not a shared library")
+    assert loader.load(junk) is None
+    stale = folder / "stale.c"          # an edited _kernels.c not rebuilt: its hash differs
+    stale.write_text(f'const char *{hash_symbol}(void) {{ return "0123456789abcdef"; }}\n')
+    out = folder / "stale.so"
+    subprocess.run([shutil.which("cc") or shutil.which("gcc"), "-shared", "-fPIC", "-o",
+                    str(out), str(stale)], check=True)
+    assert loader.load(out) is None
+    assert loader.load(loader.build(folder)) is not None     # the current source: loads

@@ -11,8 +11,6 @@ into a temporary folder, so a stale build next to the sources cannot hide a chan
 from __future__ import annotations
 
 import hashlib
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -23,7 +21,7 @@ from scv_qmm.augmented_sets import _root
 from scv_qmm.factory import make_controller
 from scv_qmm.realtime import closed_form_values
 from scv_qmm.solver import SolveRequest
-from support import HAVE_CC, float_bits, fresh_library
+from support import HAVE_CC, assert_bad_libraries_ignored, float_bits, fresh_library
 
 pytestmark = pytest.mark.skipif(not HAVE_CC, reason="no C compiler: the controller runs its numpy forms")
 _bits = float_bits
@@ -250,15 +248,4 @@ def test_the_controller_is_bit_identical_with_and_without_the_library(lib, monke
 
 
 def test_a_missing_foreign_or_stale_library_is_ignored(tmp_path):
-    assert kernels.load(tmp_path / "absent.so") is None
-    junk = tmp_path / kernels.LIB_NAME
-    junk.write_bytes(b"not a shared library")
-    assert kernels.load(junk) is None
-    # built from another source (an edited _kernels.c not rebuilt): its hash differs
-    stale = tmp_path / "stale.c"
-    stale.write_text('const char *scv_kernels_hash(void) { return "0123456789abcdef"; }\n')
-    out = tmp_path / "stale.so"
-    subprocess.run([shutil.which("cc") or shutil.which("gcc"), "-shared", "-fPIC", "-o",
-                    str(out), str(stale)], check=True)
-    assert kernels.load(out) is None
-    assert kernels.load(kernels.build(tmp_path)) is not None     # the current source: loads
+    assert_bad_libraries_ignored(kernels, "scv_kernels_hash", tmp_path)

@@ -13,15 +13,13 @@ source into a temporary folder, so a stale build next to the sources cannot hide
 from __future__ import annotations
 
 import hashlib
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
 
 from scv_plant import PlantError, PlantSimulator, VehicleParams, compiled, trim_inputs
 from scv_plant.kernels import LinearChunk
-from support import HAVE_CC, float_bits, fresh_library
+from support import HAVE_CC, assert_bad_libraries_ignored, float_bits, fresh_library
 
 pytestmark = pytest.mark.skipif(not HAVE_CC, reason="no C compiler: the plant runs its numpy form")
 _bits = float_bits
@@ -130,15 +128,4 @@ def test_the_plant_is_bit_identical_with_and_without_the_library(lib, monkeypatc
 
 
 def test_a_missing_foreign_or_stale_library_is_ignored(tmp_path):
-    assert compiled.load(tmp_path / "absent.so") is None
-    junk = tmp_path / compiled.LIB_NAME
-    junk.write_bytes(b"not a shared library")
-    assert compiled.load(junk) is None
-    # built from another source (an edited _kernels.c not rebuilt): its hash differs
-    stale = tmp_path / "stale.c"
-    stale.write_text('const char *scv_plant_kernels_hash(void) { return "0123456789abcdef"; }\n')
-    out = tmp_path / "stale.so"
-    subprocess.run([shutil.which("cc") or shutil.which("gcc"), "-shared", "-fPIC", "-o",
-                    str(out), str(stale)], check=True)
-    assert compiled.load(out) is None
-    assert compiled.load(compiled.build(tmp_path)) is not None     # the current source: loads
+    assert_bad_libraries_ignored(compiled, "scv_plant_kernels_hash", tmp_path)
