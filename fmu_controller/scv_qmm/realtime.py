@@ -267,8 +267,8 @@ class RealtimeStrategy:
             self._load(req)
             self._lib.scv_rt_values(self._ctxp, int(full))
             return self._vals.copy(), self._U.copy(), cmax
-        self._terms(req)
-        with np.errstate(all="ignore"):
+        with np.errstate(all="ignore"):     # a non-finite request gives inf/NaN values, quietly
+            self._terms(req)
             MT = np.concatenate([self._Gb.T, self._f[None]])  # [G | f]', (3, 4)
             Z = mv(self._Qi[:, None], MT[None, :, None, :])   # (N, 3, 4): Qi_k MT[s]
             P = mv(MT[None, :, None, :], Z[:, None]).reshape(-1, 9)  # [G | f]' Qi_k [G | f]
@@ -408,15 +408,18 @@ class RealtimeStrategy:
         if not (math.isfinite(c) and c > 0.0 and math.isfinite(u0) and math.isfinite(u1)):
             return Certificate(False, -np.inf, {}, "non-finite solution")
         if self._wreq is not req:
-            self._terms(req)
+            with np.errstate(all="ignore"):   # a non-finite request: inf/NaN terms, quietly
+                self._terms(req)
         tol = self.tol
         R00, R01, R11 = self._Rf
         if self._ctx is not None:
             quad = self._lib.scv_rt_quad(self._ctxp, k, u0, u1, R00, R01, R11, tol)
         else:
-            m = self._f + mv(self._Gb, sol.u)
-            quad = (float(self._q[0]) + R00 * u0 * u0 + 2.0 * R01 * u0 * u1 + R11 * u1 * u1) \
-                / (1.0 + tol) + dot(m, mv(self._Kq[k], m)) + dot(self._Kwf[k], self._S)
+            with np.errstate(all="ignore"):
+                m = self._f + mv(self._Gb, sol.u)
+                quad = (float(self._q[0]) + R00 * u0 * u0 + 2.0 * R01 * u0 * u1
+                        + R11 * u1 * u1) / (1.0 + tol) + dot(m, mv(self._Kq[k], m)) \
+                    + dot(self._Kwf[k], self._S)
         margin = c * (1.0 + tol) - quad
         e17 = margin / c - tol
         if not margin >= 0.0:

@@ -128,16 +128,22 @@ def test_the_realtime_solve_matches_the_numpy_form(lib, monkeypatch):
     """Whole solves (``scv_rt_first``, the first candidate in one call, and the general path
     after it): outcome, shape, gamma, move, tries and certificate, bit for bit; a negative
     certificate tolerance makes candidates fail (17), so the general path after the call is
-    reached."""
+    reached; some samples carry a NaN or infinite deviation or tail."""
     c_st = _pair(monkeypatch, lib).law0.online.solver
     np_st = _pair(monkeypatch, None).law0.online.solver
-    rng = np.random.default_rng(12)
+    rng, where = np.random.default_rng(12), np.random.default_rng(13)
     verts, d, tol0 = c_st.vertices, c_st.d, c_st.tol
     tries = set()
     for trial in range(300):
         tol = tol0 if trial % 3 else -10.0 ** rng.uniform(-7, -5)
         c_st.tol = np_st.tol = c_st._ctx.tol = tol
         req = _random_request(rng, verts, d, 1)
+        if trial % 10 == 7:                       # a non-finite deviation or tail
+            bad = (np.nan, np.inf, -np.inf)[trial // 10 % 3]
+            if trial // 10 % 2:
+                req.xs[int(where.integers(d + 1))][int(where.integers(4))] = bad
+            else:
+                req.tail[int(where.integers(2))] = bad
         (oa, ca), (ob, cb) = c_st.solve(req, None, None), np_st.solve(req, None, None)
         assert (oa.kind, oa.solver_status, oa.iterations) == \
             (ob.kind, ob.solver_status, ob.iterations), f"case {trial}"
