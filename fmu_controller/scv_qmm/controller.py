@@ -42,7 +42,7 @@ import numpy as np
 from .backup import AugmentedBackup
 from .certificate import Certificate, Solution
 from .inputs import X_MAX, Z_REF_MAX, parse
-from .model import DesignModel
+from .model import NO_CONTACT, DesignModel
 from .online import OnlineSolve
 from .polytope import Polytope
 from .reference import RefPoint, govern
@@ -135,6 +135,7 @@ class QMMController:
         self.reference: RefPoint | None = None
         self.counts = {s.name: 0 for s in Status}
         self._devs: tuple | None = None     # (ref, x(k), x_r(k), deviations) of _deviations
+        self._in_cavity: tuple | None = None   # _scheduled(NO_CONTACT), once
 
     def initial_command(self) -> np.ndarray:
         """Command before the first sample: the trim, saturated to ``u_max`` [rad], shape (2,)."""
@@ -290,12 +291,25 @@ class QMMController:
     def _schedule(self, x: np.ndarray, p_in: np.ndarray | None) -> np.ndarray:
         """Record the measurement; the sample's clipped ``pi`` (and :attr:`model_k`)."""
         self._push(self._xh, x)
-        pi_raw = p_in if p_in is not None else np.array(
-            self.model.pi_from_states(self._xh[0], self._xh[self.d]))
-        pi_c = self.polytope.clip(pi_raw)
-        self.pi_raw = pi_raw
-        self.model_k = self.polytope.model_at(pi_c)
+        if p_in is not None:
+            pi_raw = p_in
+        else:
+            t = self.model.pi_from_states(self._xh[0], self._xh[self.d])
+            if t is NO_CONTACT:                  # inside the cavity: the sample of the last time
+                if self._in_cavity is None:
+                    self._in_cavity = self._scheduled(np.array(t))
+                self.pi_raw, pi_c, self.model_k = self._in_cavity
+                return pi_c
+            pi_raw = np.array(t)
+        self.pi_raw, pi_c, self.model_k = self._scheduled(pi_raw)
         return pi_c
+
+    def _scheduled(self, pi_raw: np.ndarray) -> tuple:
+        """``(pi_raw, pi_c, model)`` for the unclipped ``pi_raw`` (the arrays read-only)."""
+        pi_c = self.polytope.clip(pi_raw)
+        for a in (pi_raw, pi_c):
+            a.flags.writeable = False
+        return pi_raw, pi_c, self.polytope.model_at(pi_c)
 
     def _attempt(self, ref: RefPoint) -> tuple[bool, tuple, int]:
         """Decide this sample for ``ref``: ``(certified, found, iterations)`` with ``found``

@@ -76,6 +76,11 @@ def cavity(V: float, L: float, Rn: float, sigma: float, Cx0: float, k_Rc: float 
     return Cavity(Rc=float(k_Rc * Rc), dRc=float(k_Rc * dRc))
 
 
+NO_CONTACT = (0.0, 0.0)
+"""``(pi1, pi3)`` inside the cavity: :func:`scheduling_parameters` returns this one tuple, so a
+caller may recognise it by identity."""
+
+
 def scheduling_parameters(delta: float, V: float, L: float, R: float, m: float,
                           cav: Cavity) -> tuple[float, float]:
     """Scheduling parameters ``(pi1, pi3)`` of the LPV form for a transom offset ``delta``.
@@ -103,7 +108,7 @@ def scheduling_parameters(delta: float, V: float, L: float, R: float, m: float,
         h = (-delta - gap) / R
         gamma2 = cav.dRc / V
     else:
-        return 0.0, 0.0
+        return NO_CONTACT
     Rp = gap / R
     gamma1 = (1.0 + h) / (1.0 + 2.0 * h) * (1.0 - (Rp / (h + Rp)) ** 2)
     pi1 = V**2 * gamma1 / (m * L)
