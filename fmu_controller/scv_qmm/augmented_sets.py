@@ -115,8 +115,7 @@ class NestedSets:
             self._xib[:] = xi
             where = self._lib.scv_sets_select(self._ctxp, a)   # 0 outside, 1 and 2 inside
             if where >= 0:
-                level, u0, u1, value = self._out.tolist()
-                return Selection(where > 0, level, np.array([u0, u1]), value)
+                return self._compiled(where)
         g = mv(self._Pflat, np.multiply.outer(xi, xi).ravel()).tolist()
         a2 = a * a
         if not a > 0.0 or not g[0] <= a2:
@@ -140,10 +139,14 @@ class NestedSets:
             self._ub[:] = du
             where = self._lib.scv_sets_refine(self._ctxp, a)   # select's code, + 4: contracts
             if where >= 0:
-                level, u0, u1, value = self._out.tolist()
-                return Selection(where & 3 > 0, level, np.array([u0, u1]), value), where >= 4
+                return self._compiled(where & 3), where >= 4
         sel = self.select(xi, a)
         return sel, sel.certified and self.contracts(xi, du, sel.level, a)
+
+    def _compiled(self, where: int) -> Selection:
+        """The selection ``scv_sets_select`` left in ``out`` (``where``: its code)."""
+        level, u0, u1, value = self._out.tolist()
+        return Selection(where > 0, level, np.array([u0, u1]), value)
 
     def member_value(self, xi: np.ndarray, level: float, a: float = 1.0) -> float:
         """``xi' Q(level)^-1 xi / a^2`` of the member ``level`` (``<= 1``: ``xi`` inside it)."""

@@ -118,7 +118,6 @@ class Polytope:
         n = len(self.models)
         self._flat = np.concatenate([self._Phi.reshape(n, 16), self._Gd.reshape(n, 16),
                                      self._G.reshape(n, 8)], axis=1)  # one product per sample
-        self._model_key, self._model = None, None     # the last model_at
 
     def clip(self, pi: np.ndarray) -> np.ndarray:
         """Nearest point of the polytope to ``pi`` (box: per-coordinate clipping)."""
@@ -179,18 +178,12 @@ class Polytope:
         raise ValueError(f"pi = {pi} is outside the hull; clip it first")
 
     def model_at(self, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``discrete(weights(pi))`` for a point of the polytope (clip first), read-only.
-
-        The last one is kept, keyed by the bits of ``pi``: inside the cavity ``pi`` stays
-        ``(0, 0)`` sample after sample, and the same ``pi`` gives the same model.
-        """
-        key = np.asarray(pi, dtype=float).tobytes()
-        if key != self._model_key:
-            model = self.discrete(self.weights(pi))
-            for a in model:
-                a.flags.writeable = False
-            self._model_key, self._model = key, model
-        return self._model
+        """``discrete(weights(pi))`` for a point of the polytope (clip first), read-only (the
+        controller keeps the model of the cavity's ``pi`` across samples)."""
+        model = self.discrete(self.weights(pi))
+        for a in model:
+            a.flags.writeable = False
+        return model
 
     def discrete(self, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Weighted discrete model ``(Phi, Gd, G) = sum_i eta_i (Phi_i, Gd_i, G_i)``."""

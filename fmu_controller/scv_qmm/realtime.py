@@ -203,7 +203,7 @@ class RealtimeStrategy:
     def _load(self, req: SolveRequest) -> None:
         """Copy the sample's data into the work arrays both forms read."""
         self._xsb[...] = req.xs
-        if req.current is not self._loaded:          # else the read-only model of model_at
+        if req.current is not self._loaded:          # else the same read-only model as before
             Phi, Gd, G = req.current
             self._Phib[...] = Phi
             self._Gdb[...] = Gd
