@@ -25,7 +25,7 @@ import logging
 import shutil
 import tempfile
 from collections.abc import Iterator, Sequence
-from ctypes import POINTER, byref, c_double, c_int
+from ctypes import byref, c_int, c_size_t, c_void_p
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
@@ -126,8 +126,24 @@ class FmpySlave(Slave):
         self._set: dict[str, Callable[[Sequence[int], Sequence[Any]], None]] = {
             "Real": self._fmu.setReal, "Integer": self._fmu.setInteger,
             "Boolean": self._fmu.setBoolean, "String": self._set_string}
+        self._buffers: list[np.ndarray] = []        # what the raw calls' pointers point into
         self._do_step = self._fmu.dll.fmi2DoStep   # called raw in the loop (argtypes by fmpy)
         self._component = self._fmu.component
+
+    def _bare(self, name: str) -> Any:
+        """The FMU's function ``name`` as a second ctypes handle without ``argtypes``.
+
+        The raw get/set calls pass ctypes objects only (the component and the buffer as
+        ``c_void_p``, the value-reference array, the size as ``c_size_t``), which ctypes hands
+        to C as they are. Through fmpy's handles, whose ``argtypes`` declare pointer types,
+        ctypes converts each pointer argument with an ``isinstance`` check per call (measured:
+        about 1.3 us of a 6.5 us fmi2GetReal of 12 values). fmi2DoStep keeps fmpy's handle:
+        its arguments are simple types, whose conversion is cheap.
+        """
+        dll = self._fmu.dll
+        fn = dll._FuncPtr((name, dll))
+        fn.restype = c_int
+        return fn
 
     def _set_string(self, vrs: Sequence[int], values: Sequence[Any]) -> None:
         self._fmu.setString(list(vrs), [str(v) for v in values])
@@ -179,10 +195,15 @@ class FmpySlave(Slave):
              ) -> Callable[[], None]:
         """fmi2Get/Set<type> of ``vrs`` straight from/into ``buf``, arrays built once."""
         name = f"fmi2{function}{var_type}"
-        c_fun = getattr(self._fmu.dll, name)     # fmpy set its argtypes when loading
-        component, n = self._fmu.component, len(vrs)
-        vr_array = (fmi2ValueReference * n)(*vrs)
-        ptr = buf.ctypes.data_as(POINTER(c_double if var_type == "Real" else c_int))
+        c_fun = self._bare(name)
+        component, n = c_void_p(self._component), c_size_t(len(vrs))
+        vr_array = (fmi2ValueReference * len(vrs))(*vrs)
+        want = "d" if var_type == "Real" else "i"     # C double, C int
+        if buf.dtype.char != want or not buf.flags.c_contiguous:
+            raise ValueError(f"{name}: needs a contiguous buffer of dtype {want!r}, not "
+                             f"{buf.dtype}")
+        ptr = c_void_p(buf.ctypes.data)
+        self._buffers.append(buf)                # ptr does not hold buf: this instance does
 
         def call() -> None:
             if self.fatal:
