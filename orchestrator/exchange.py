@@ -1,19 +1,23 @@
 """The data movement of the master loop, planned once before the first step.
 
-Every value the loop moves lives in one float64 array, the **bank**:
-
-- the *point* section: every variable read at a communication point t_k (what the observers
-  asked for, the stop conditions' signals, the sources of the connections), one slice per
-  (instance, FMI type), filled by **one** get call per instance and type;
-- the *fresh* sections: the connection sources of an instance, read again after it stepped, for
-  the instances that step after it in a Gauss-Seidel order.
+Every value the loop moves lives in one float64 array, the **bank**: every variable read at a
+communication point t_k (what the observers asked for, the stop conditions' signals, the
+sources of the connections), one slice per (instance, FMI type), filled by **one** get call per
+instance and type.
 
 The inputs of an instance (per FMI type) are then one ``np.take`` from the bank into a
-preallocated buffer and **one** set call. Which source a transfer reads is decided here, once:
-the point value when the source has not been touched (no set, no doStep) since t_k was read,
-its fresh value when it already stepped in this step (Gauss-Seidel, source earlier in the
-order). Jacobi reads every input from the point. So per step and instance there is one get and
-one set per FMI type and direction, and nothing is built per step but the values themselves.
+preallocated buffer and **one** set call. Which value a transfer reads is decided here, once:
+the point value when the source has not been touched (no set, no doStep) since t_k was read;
+when it already stepped in this step (Gauss-Seidel, source earlier in the order), its slice is
+read again (*fresh*) after its doStep, all of it, and the transfer reads that. Jacobi reads
+every input from the point.
+
+A fresh slice holds the source's values at t_k+1 already: nothing is called on that instance
+between its doStep and the next point (its inputs are set only before its own doStep), so the
+next point does not read that slice again (:attr:`Schedule.next_reads`) unless a timed event
+set a value first (the master then reads the whole point). So per step and instance there is
+one get and one set per FMI type and direction, and nothing is built per step but the values
+themselves.
 
 String connections (no number to bank) keep the plain :meth:`Slave.get` / :meth:`Slave.set`
 path with the same timing.
@@ -121,6 +125,9 @@ class Schedule:
     pre: tuple[Action, ...]
     """Jacobi: every input set from the point before any doStep (empty for Gauss-Seidel)."""
     steps: tuple[StepEntry, ...]
+    next_reads: tuple[Action, ...]
+    """The reads of the next point after this step (without an event in between): the point
+    reads but those of the slices this step read fresh (:mod:`orchestrator.exchange`)."""
 
 
 class Exchange:
@@ -143,13 +150,9 @@ class Exchange:
         point_refs = list(dict.fromkeys([*watched, *(lk.source for lk in numeric)]))
         self.index: dict[VarRef, int] = {}
         layout = self._group(point_refs)
-        fresh = self._group(list(dict.fromkeys(lk.source for lk in numeric)))
-        size = sum(len(refs) for refs in layout.values()) + sum(len(r) for r in fresh.values())
-        self.bank = np.zeros(size)
+        self.bank = np.zeros(sum(len(refs) for refs in layout.values()))
         self.point_reads = tuple(self._readers(layout, self.index, 0))
-        self._fresh_index: dict[VarRef, int] = {}
-        start = sum(len(refs) for refs in layout.values())
-        self._fresh_reads = dict(zip(fresh, self._readers(fresh, self._fresh_index, start)))
+        self._slice_reads = dict(zip(layout, self.point_reads))   # (instance, type) -> read
         self._numeric = numeric
         self._cache: dict[tuple[str, ...], Schedule] = {}
 
@@ -203,14 +206,12 @@ class Exchange:
             for vtype, pairs in by_type.items():
                 cols = []
                 for src, _dst in pairs:
-                    if not jacobi and src.instance in done:   # it stepped before: fresh value
+                    if not jacobi and src.instance in done:   # it stepped before: fresh slice
                         key = (src.instance, src.type)
                         if key not in refreshed:
                             refreshed.add(key)
-                            prepare.append(self._fresh_reads[key])
-                        cols.append(self._fresh_index[src])
-                    else:                                      # untouched since t_k was read
-                        cols.append(self.index[src])
+                            prepare.append(self._slice_reads[key])
+                    cols.append(self.index[src])
                 prepare.append(_bank_writer(self.slaves[name], vtype, [d.vr for _s, d in pairs],
                                             self.bank, np.array(cols, dtype=np.intp)))
             strings = [(lk.source, lk.target) for lk in self._strings
@@ -225,4 +226,6 @@ class Exchange:
             entries.append(StepEntry(name, tuple(prepare), self.slaves[name],
                                      cfg.multiple(name) * cfg.step_size))
             done.add(name)
-        return Schedule(tuple(string_reads + pre), tuple(entries))
+        fresh = {id(self._slice_reads[key]) for key in refreshed}
+        return Schedule(tuple(string_reads + pre), tuple(entries),
+                        tuple(r for r in self.point_reads if id(r) not in fresh))

@@ -8,7 +8,9 @@ Semantics (pinned by ``tests/unit/orchestrator/test_orch_master.py``):
   fmi2ExitInitializationMode for all, then every connection is propagated once so each input
   holds its source's initial output;
 - step k (t_k = t0 + k h): (1) the timed events with step k are applied, (2) the point k is read
-  (one get per instance and FMI type, :mod:`orchestrator.exchange`) and the observers sample it,
+  (one get per instance and FMI type, :mod:`orchestrator.exchange`; a slice read fresh after
+  its instance's doStep in step k-1 is not read again unless an event came between) and the
+  observers sample it,
   (3) inputs are transferred (one set per instance and type) and the instances step over
   [t_k, t_k + m h) (m = the instance's multiple; an instance steps when k % m == 0). After the last step the point
   k = n_steps is sampled. Gauss-Seidel: instance by instance in ``order``, each reading its
@@ -232,7 +234,8 @@ class Master:
         t0, h, order = cfg.start_time, cfg.step_size, cfg.order
         multiples = [cfg.multiple(n) for n in order]
         single = ex.schedule(order) if all(m == 1 for m in multiples) else None
-        observers, read_point, bank = self.observers, ex.read_point, ex.bank
+        observers, bank = self.observers, ex.bank
+        reads = ex.point_reads               # the next point's get calls (all at t0)
         stopping = bool(cfg.stop_when)
         limit = cfg.n_steps if max_steps is None else min(max_steps, cfg.n_steps)
         for k in range(limit):
@@ -242,7 +245,9 @@ class Master:
                 while events and events[0].step <= k:
                     self._assign(events.pop(0).assignments)
                 next_event = events[0].step if events else -1
-            read_point()
+                reads = ex.point_reads       # a set may change outputs: read the whole point
+            for read in reads:
+                read()
             for obs in observers:
                 obs.on_sample(k, t)
             if stopping:
@@ -260,11 +265,13 @@ class Master:
                     action()
                 if entry.slave.do_step(t, entry.step_size) is StepStatus.DISCARD:
                     return k, self._discard(entry.name, t, entry.step_size)
+            reads = schedule.next_reads
         if limit < cfg.n_steps:
             self._k, self._now = limit, cfg.time_at(limit)
             return limit, None
         self._k, self._now = cfg.n_steps, cfg.time_at(cfg.n_steps)
-        read_point()
+        for read in reads:
+            read()
         for obs in observers:
             obs.on_sample(cfg.n_steps, self._now)
         return cfg.n_steps, None

@@ -38,11 +38,11 @@ def cfg(n: int, scheme: str = "gauss-seidel") -> MasterConfig:
                         scheme=scheme, links=LINKS)
 
 
-@pytest.mark.parametrize("scheme, gets_per_step", [("gauss-seidel", 3), ("jacobi", 2)])
-def test_one_get_per_instance_and_type_at_a_point_and_one_set_per_input_group(scheme,
-                                                                              gets_per_step):
-    """Two recorders and the transfers share the point read; Gauss-Seidel reads the
-    controller once more after it stepped (the plant's command), Jacobi never."""
+@pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
+def test_one_get_per_instance_and_type_at_a_point_and_one_set_per_input_group(scheme):
+    """Two recorders and the transfers share the point read. Gauss-Seidel reads the
+    controller again after it stepped (the plant's command), all of its point slice, and the
+    next point does not read it once more: two gets per step either way."""
     log: list = []
     slaves = counting_pair(log)
     n = 20
@@ -50,9 +50,10 @@ def test_one_get_per_instance_and_type_at_a_point_and_one_set_per_input_group(sc
     Master(slaves, cfg(n, scheme), recs).run()
     setup = len(LINKS)                       # initialisation: each connection once
     gets = sum(s.gets for s in slaves.values()) - setup
-    assert gets == gets_per_step * n + 2     # + the point after the last step
+    assert gets == 2 * n + 2                 # + the point after the last step (GS: t0's)
     sets = [e for e in log if e[1] == "set"]
     assert len(sets) == 2 * n + 2            # per step one per target; + initialisation
+    assert slaves["controller"].gets - 1 == n + 1   # its link at initialisation: 1
 
 
 @pytest.mark.parametrize("decimation", [1, 3, 7])
