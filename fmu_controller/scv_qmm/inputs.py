@@ -17,8 +17,27 @@ X_MAX = 1.0e6
 def parse(t: object, x_meas: object, z_ref: object, pi: object, with_pi: bool):
     """Validated ``(t, x, z_ref, pi)`` of one sample, or the reason it is a bad input.
 
-    ``pi`` is parsed only ``with_pi`` (``scheduling="input"``), else None.
+    ``pi`` is parsed only ``with_pi`` (``scheduling="input"``), else None. The usual sample
+    (4 numbers in range, finite time and reference) takes a short path of plain comparisons
+    (``abs(v) <= bound`` is False for NaN and +-inf); anything else goes through
+    :func:`checked`, which finds the reason (the same result either way, tested).
     """
+    if not with_pi:
+        try:
+            x = np.array(x_meas, dtype=float)
+            tf, zf = float(t), float(z_ref)
+        except (TypeError, ValueError):
+            return "malformed measurement, time or reference"
+        if x.shape == (4,):
+            a, b, c, d = x.tolist()
+            if abs(a) <= X_MAX and abs(b) <= X_MAX and abs(c) <= X_MAX and abs(d) <= X_MAX \
+                    and abs(zf) <= Z_REF_MAX and math.isfinite(tf):
+                return tf, x, zf, None
+    return checked(t, x_meas, z_ref, pi, with_pi)
+
+
+def checked(t: object, x_meas: object, z_ref: object, pi: object, with_pi: bool):
+    """:func:`parse` with every check in turn (the reason of a bad input)."""
     try:
         x = np.array(x_meas, dtype=float).reshape(-1)
         tf, zf = float(t), float(z_ref)
