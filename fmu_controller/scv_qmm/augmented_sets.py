@@ -71,6 +71,7 @@ class NestedSets:
         self._nv = nv
         self._Pflat = np.ascontiguousarray(des.P.reshape(N, -1), dtype=float)
         self._margins = [float(m) for m in des.margins]
+        self._scale_key, self._scale = None, 1.0   # scale(): the last tail and its scale
         self._pairs = []
         for j in range(N - 1):
             Li = np.linalg.inv(np.linalg.cholesky(des.Q[j + 1]))
@@ -95,11 +96,20 @@ class NestedSets:
             self._out = self._ctx._arrays["out"]
 
     def scale(self, tail: np.ndarray) -> float:
-        """Margin scale ``a = min(1, min_c tail_c / m_c)`` for the available margin ``tail``."""
-        r = list(map(operator.truediv, np.asarray(tail, dtype=float).tolist(), self._margins))
+        """Margin scale ``a = min(1, min_c tail_c / m_c)`` for the available margin ``tail``
+        (kept while the tail's values do not change: the planner's tail is constant between
+        and after its transitions)."""
+        tail = np.asarray(tail, dtype=float)
+        key = tail.tobytes()                # bit for bit: -0.0 and NaN payloads included
+        if key == self._scale_key:
+            return self._scale
+        r = list(map(operator.truediv, tail.tolist(), self._margins))
         if any(map(math.isnan, r)):
-            return 1.0                      # as min(1.0, nan) of the numpy form
-        return float(min(1.0, min(r)))
+            a = 1.0                         # as min(1.0, nan) of the numpy form
+        else:
+            a = float(min(1.0, min(r)))
+        self._scale_key, self._scale = key, a
+        return a
 
     def select(self, xi: np.ndarray, a: float = 1.0) -> Selection:
         """Smallest certified member containing ``xi`` in the sets scaled by ``a`` (0 < a <= 1).

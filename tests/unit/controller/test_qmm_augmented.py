@@ -404,3 +404,26 @@ def test_realtime_augmented_recovers_where_the_plain_lk_fallback_diverges():
     _, Xb, rb = _loop("realtime", (0, 0, 0, 0), 1.0, 1.5)
     assert all(r.status == Status.CERTIFIED for r in ra + rb)
     assert np.max(np.abs(Xa[:, 0] - Xb[:, 0])) <= 0.02 * 1.0
+
+
+def test_margin_scale_follows_every_change_of_the_tail(design):
+    """``NestedSets.scale`` keeps the last tail's scale: a changed tail, the same array
+    changed in place, -0.0 and NaN must give what ``min(1, min(tail / margins))`` gives."""
+    from scv_qmm.augmented_sets import NestedSets
+    sets = NestedSets(design[1])
+    m = np.asarray(sets.margins, dtype=float)
+
+    def want(tail):
+        with np.errstate(all="ignore"):
+            r = np.asarray(tail, dtype=float) / m
+        return 1.0 if np.isnan(r).any() else float(min(1.0, r.min()))
+
+    tail = np.array(m * 0.5)
+    seq = [tail, tail, m * 2.0, m * 0.25, [0.1 * m[0], 0.2 * m[1]], (m * 0.25).tolist()]
+    for t in seq:
+        assert sets.scale(t) == want(t)
+    tail[0] = 0.1 * m[0]                      # the same array object, changed in place
+    assert sets.scale(tail) == want(tail) == pytest.approx(0.1)
+    for t in ([0.0, m[1]], [-0.0, m[1]], [np.nan, m[1]], [0.0, m[1]]):
+        got = sets.scale(t)
+        assert got == want(t) and math.copysign(1.0, got) == math.copysign(1.0, want(t))
