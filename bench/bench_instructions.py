@@ -9,8 +9,9 @@ callgrind with collection switched on only around it (a two-line helper compiled
 step:
 
 * ``controller``: the default controller's ``step`` (as ``bench_step.controller_step``: the
-  FMU's controller on the paper 1 m step against the plant core), ``--samples`` samples, the
-  first 20 not counted (their one-time imports and caches);
+  FMU's controller on the paper 1 m step against the plant core), the mean over ``--samples``
+  samples (default 1250: the 10 s of the paper step, its transition and the hold after it),
+  the first 20 not counted (their one-time imports and caches);
 * ``loop``: ``Master._loop`` of ``orchestrate.py``'s run of ``scenarios/paper_nominal.yaml``
   (``--no-plots``, in process through ``orchestrator.runner.run``), per step;
 * ``controller-doStep``, ``plant-doStep``, ``get``, ``set``: the same run, counting only that
@@ -23,7 +24,7 @@ compiler (Debian: ``valgrind``, ``gcc``); about a minute per figure, two run at 
 Usage::
 
     .venv/bin/python bench/bench_instructions.py [--tree .] [--fmu-dir build/fmus]
-        [--samples 300] [--only controller,loop,get]
+        [--samples 1250] [--only controller,loop,get]
 """
 from __future__ import annotations
 
@@ -57,14 +58,14 @@ if what == "controller":
     from scv_qmm.factory import make_controller
     ctl = make_controller(ControllerSettings())
     plant = PlantSimulator(VehicleParams(k_Rc=1.0), x0=(0.0, 0.0, 0.0, 0.0), dt=0.0005)
-    for k in range(int(samples) + WARMUP):
+    for k in range(int(samples)):
         x = np.asarray(plant.x, dtype=float)
         on = k >= WARMUP
         if on: tog()
         r = ctl.step(k * 0.008, x, 1.0)
         if on: tog()
         plant.step(u=(float(r.u[0]), float(r.u[1])), h=0.008)
-    print("UNITS", int(samples))
+    print("UNITS", int(samples) - WARMUP)
     raise SystemExit(0)
 from orchestrator import fmu, master
 from orchestrator.runner import RunOptions, run
@@ -130,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--tree", type=Path, default=ROOT)
     p.add_argument("--fmu-dir", type=Path, default=None, help="default: TREE/build/fmus")
-    p.add_argument("--samples", type=int, default=300)
+    p.add_argument("--samples", type=int, default=1250)
     p.add_argument("--only", default=",".join(FIGURES),
                    help=f"comma-separated figures of {', '.join(FIGURES)}")
     args = p.parse_args(argv)
