@@ -152,6 +152,8 @@ class Exchange:
         layout = self._group(point_refs)
         self.bank = np.zeros(sum(len(refs) for refs in layout.values()))
         self.point_reads = tuple(self._readers(layout, self.index, 0))
+        """One get per (instance, type) of the point variables, into the bank: the whole point
+        (after an event), else the :attr:`Schedule.next_reads` of the step before."""
         self._slice_reads = dict(zip(layout, self.point_reads))   # (instance, type) -> read
         self._numeric = numeric
         self._cache: dict[tuple[str, ...], Schedule] = {}
@@ -177,11 +179,6 @@ class Exchange:
     def columns(self, refs: Sequence[VarRef]) -> np.ndarray:
         """Bank columns of point variables (for a :class:`Sampler`)."""
         return np.array([self.index[r] for r in refs], dtype=np.intp)
-
-    def read_point(self) -> None:
-        """One get per (instance, type) of the point variables, into the bank."""
-        for read in self.point_reads:
-            read()
 
     def schedule(self, stepping: tuple[str, ...]) -> Schedule:
         """The actions of a base step in which the instances ``stepping`` step (in order)."""
