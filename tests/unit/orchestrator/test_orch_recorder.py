@@ -84,3 +84,53 @@ def test_a_short_run_never_touches_the_disk_and_an_early_stop_keeps_its_rows(tmp
     out = Master(slaves, cfg(100), [rec]).run()
     assert out.stop.status == "error" and out.steps_done == 21
     np.testing.assert_allclose(rec.table().time, 0.1 * np.arange(22), atol=1e-12)
+
+
+class Feedthrough(MockSlave):
+    """A controller whose output ``u`` is read from its inputs at every get (direct
+    feedthrough): a value set by an event changes what a get returns before any doStep."""
+
+    def get(self, var_type: str, vrs: Any) -> list[Any]:
+        self.values[2] = self.values[1] - self.values[0] + 10.0 * self.values.get(3, 0.0)
+        return super().get(var_type, vrs)
+
+
+@pytest.mark.parametrize("multiples", [{}, {"controller": 2}, {"plant": 3}])
+@pytest.mark.parametrize("feedthrough", [False, True])
+def test_skipping_the_fresh_slice_at_the_next_point_records_what_full_reads_record(
+        monkeypatch, multiples, feedthrough):
+    """The next point does not read a slice read fresh after its instance's doStep: every
+    recorded value and every transfer must be what a master reading the whole point at every
+    step records, also with multirate instances and with events (one on a feedthrough input)."""
+    from orchestrator import exchange
+    from orchestrator.plan import TimedEvent
+
+    k_in = VarRef("controller", "k", 3, "Real")
+    events = (TimedEvent(step=4, time=0.4, assignments=()),
+              TimedEvent(step=7, time=0.7, assignments=())) if not feedthrough else ()
+
+    def tables(full: bool) -> tuple:
+        pair = loop_pair(y0=0.2)
+        c = pair["controller"]
+        kind = Feedthrough if feedthrough else MockSlave
+        pair["controller"] = kind("controller", {**c.values, 3: 0.0}, c._step, c.log)
+        from orchestrator.plan import Assignment
+        evs = events or (TimedEvent(step=5, time=0.5, assignments=(Assignment(k_in, 0.3),)),)
+        cfg_ = MasterConfig(start_time=0.0, step_size=0.1, n_steps=12,
+                            order=("controller", "plant"), links=LINKS, events=evs,
+                            multiples=multiples)
+        rec = Recorder((PLANT_Y, CTRL_U, CTRL_R, k_in), 12)
+        if full:
+            build = exchange.Exchange._build
+
+            def full_reads(self, stepping):
+                s = build(self, stepping)
+                return exchange.Schedule(s.pre, s.steps, self.point_reads)
+            monkeypatch.setattr(exchange.Exchange, "_build", full_reads)
+        Master(pair, cfg_, [rec]).run()
+        monkeypatch.undo()
+        return rec.table().time, rec.table().values
+
+    (t_skip, v_skip), (t_full, v_full) = tables(False), tables(True)
+    np.testing.assert_array_equal(t_skip, t_full)
+    np.testing.assert_array_equal(v_skip, v_full)
