@@ -63,6 +63,7 @@ import numpy as np
 from .augmented_sets import NestedSets, Selection
 from .certificate import normalised_min_eig
 from .datafiles import data_dir
+from .memo import pure
 from .settings import ControllerSettings
 
 __all__ = ["FORMAT", "VERSION", "DATA_DIR", "augment", "AugmentedDesign", "load_design",
@@ -271,6 +272,7 @@ def load_design(path: Path) -> AugmentedDesign:
     return AugmentedDesign(**arr, meta=meta)
 
 
+@pure(dict)   # the same answer per process: scv_qmm.memo
 def set_eigs(P: np.ndarray, F: np.ndarray, rho: float, models: list[tuple],
              margins: np.ndarray) -> dict:
     """Normalised smallest eigenvalues of the LMIs of one set, rebuilt from ``(P, F)``.

@@ -15,6 +15,7 @@ import numpy as np
 
 from .certificate import TOL_PD, Solution, normalised_min_eig, normalised_min_eigs
 from .lmi import lmi17_diag, lmi18, lmi19
+from .memo import pure
 
 __all__ = ["RealtimeSolution", "shape_certificate", "schur17", "box_qp"]
 
@@ -54,6 +55,7 @@ class RealtimeSolution(Solution):
         return self.gain if self.gain is not None else super().F
 
 
+@pure(lambda r: (dict(r[0]), r[1]))   # the same answer per process: scv_qmm.memo
 def shape_certificate(Q, W, Y, X, vertices: list, Q1h, Rh, Nb, tol: float) -> tuple[dict, str]:
     """State-independent part of the certificate of one shape (``gamma = 1``): (18') at every
     vertex (one batched eigenvalue call), (19), ``Q, W > 0``, ``diag X > 0``.
