@@ -223,6 +223,6 @@ class Exchange:
             entries.append(StepEntry(name, tuple(prepare), self.slaves[name],
                                      cfg.multiple(name) * cfg.step_size))
             done.add(name)
-        fresh = {id(self._slice_reads[key]) for key in refreshed}
+        fresh = {self._slice_reads[key] for key in refreshed}
         return Schedule(tuple(string_reads + pre), tuple(entries),
-                        tuple(r for r in self.point_reads if id(r) not in fresh))
+                        tuple(r for r in self.point_reads if r not in fresh))

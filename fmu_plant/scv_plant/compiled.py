@@ -158,7 +158,7 @@ def linear_chunk_numpy(lc, limit: float, io: np.ndarray, offsets: np.ndarray, n_
     the state at the last knot written, ``io[12]`` 1.0 when every value written is finite.
     Returns the substeps written."""
     with np.errstate(all="ignore"):
-        out = mv(lc.GT, io[:6])
+        out = lc.run(io[:6])           # mv(lc.GT, .): the kernel's order
         if zd is None:
             zd = (lc.Wz * H.reshape(-1).take(lc.Iz + 9 * i0)).sum(axis=0)
         absS = np.abs(out[lc.screen] - zd)

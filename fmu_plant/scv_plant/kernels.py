@@ -126,18 +126,12 @@ class LinearChunk:
     def run(self, v: np.ndarray) -> np.ndarray:
         """Apply the map to ``v = [z, w, theta, q, cw, cq]``: ``G @ v`` in the step's order
         (:func:`scv_plant.compiled.mv`), shape (4 + 14m,), read through :meth:`knot_rows`,
-        :meth:`state` and :attr:`screen`."""
+        :attr:`q` and :attr:`screen`."""
         return compiled.mv(self.GT, v)
 
     def knot_rows(self, out: np.ndarray) -> np.ndarray:
         """The delay-buffer rows ``[z, w, theta | DR | DL]`` of knots 1..m (m, 9) (a view)."""
         return out[self.rows].reshape(self.m, 9)
-
-    def state(self, out: np.ndarray, j: int) -> tuple[float, float, float, float]:
-        """Knot ``j`` (1..m) as ``(z, w, theta, q)`` floats."""
-        r = 3 + 9 * (j - 1)
-        z, w, th = out[r:r + 3].tolist()
-        return z, w, th, float(out[3 + 9 * self.m + j - 1])
 
     def split(self, out: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``out`` as ``(X (m, 4) knot states 1..m, D (m+1, 3) d(z, w, theta)/dt at knots

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -36,6 +36,19 @@ from .planing import planing, planing_force
 from .state import Snapshot, config_vector, pack, unpack
 
 __all__ = ["PlantOutputs", "PlantSimulator", "MAX_SUBSTEPS"]
+
+class _StepPlan(NamedTuple):
+    """What a step of ``h`` needs besides its start time (:meth:`PlantSimulator._step_plan`)."""
+
+    h: float
+    dt: float
+    n: int                       # substeps
+    dts: float                   # h / n
+    m_max: int                   # substeps per contact-free chunk (at most tau)
+    knot_offsets: np.ndarray     # dts * (1..n): the knots' times less the step's start
+    query_offsets: np.ndarray    # dts/2 * (0..2n): the delayed queries' times less t - tau
+    knot_address: int            # data address of knot_offsets (for the compiled chunk)
+
 
 MAX_SUBSTEPS = 1_000_000
 """Largest number of internal steps one ``step`` call may take (guards against absurd ``h``)."""
@@ -156,7 +169,7 @@ class PlantSimulator:
         self._tau = p.tau
         self._chunks: dict[tuple[int, float], LinearChunk] = {}
         self._grids: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._plan: tuple = (None, None)   # the last step's _step_plan
+        self._plan: _StepPlan | None = None   # the last step's _step_plan
         self._out_windows: dict[float, UniformWindow] = {}
         self._io = np.zeros(13)   # the chunk kernel's in/out numbers (compiled.linear_chunk_numpy)
         self._io_addr = compiled.address(self._io)
@@ -250,9 +263,9 @@ class PlantSimulator:
         """
         uf, uc, h = self._check_input(u, h)
         plan = self._plan
-        if plan[0] != h or plan[1] != self.dt:
+        if plan is None or plan.h != h or plan.dt != self.dt:
             plan = self._step_plan(h)
-        n, dts, m_max = plan[2], plan[3], plan[4]
+        n, dts, m_max = plan.n, plan.dts, plan.m_max
         t_s = self.time
         if h == self._h:
             anchor, k_new = self._t_anchor, self._k + 1
@@ -297,11 +310,10 @@ class PlantSimulator:
                              f"u = ({uf!r}, {uc!r}) rad, h = {h!r} s; state kept at t = {t_s!r} s")
         self._x, self._t_anchor, self._h, self._k = x, anchor, h, k_new
 
-    def _step_plan(self, h: float) -> tuple:
-        """What a step of ``h`` needs besides the time: ``(h, dt, n, dts, m_max, dts * (1..n),
-        dts/2 * (0..2n), address of dts * (1..n))``, computed once per ``h`` (the products are
-        the ones the knot and query times add to the step's start, so the times are the same
-        floats)."""
+    def _step_plan(self, h: float) -> _StepPlan:
+        """What a step of ``h`` needs besides the time, computed once per ``h`` (the offsets
+        are the products the knot and query times add to the step's start, so the times are
+        the same floats)."""
         n = substep_count(h, self.dt)
         if n > MAX_SUBSTEPS:
             raise InputError(f"h = {h!r} s needs {n} internal steps of at most dt = {self.dt!r} s "
@@ -314,8 +326,8 @@ class PlantSimulator:
             grid = self._grids[n] = (np.arange(1, n + 1, dtype=float),
                                      np.arange(2 * n + 1, dtype=float))
         offsets = dts * grid[0]
-        self._plan = (h, self.dt, n, dts, max(1, int(self._tau / dts + 1e-9)), offsets,
-                      (0.5 * dts) * grid[1], compiled.address(offsets))
+        self._plan = _StepPlan(h, self.dt, n, dts, max(1, int(self._tau / dts + 1e-9)),
+                               offsets, (0.5 * dts) * grid[1], compiled.address(offsets))
         return self._plan
 
     def _chunk(self, m: int, dts: float) -> LinearChunk:
@@ -351,7 +363,7 @@ class PlantSimulator:
     def _knots(self, i: int, k: int, n: int, t_s: float, t_end: float) -> np.ndarray:
         """Times of knots ``i+1..i+k`` of a step of ``n`` substeps from ``t_s`` (the last
         knot of the step is ``t_end``, the integer-count time)."""
-        times = t_s + self._plan[5][i:i + k]
+        times = t_s + self._plan.knot_offsets[i:i + k]
         if i + k == n:
             times[-1] = t_end
         return times
@@ -371,18 +383,18 @@ class PlantSimulator:
         i0 = self._window_start(lc.window.lo, dts)
         zd = None
         if i0 < 0:   # the history is not uniform over the window: interpolate it
-            q = (t_s - self._tau) + self._plan[6][2 * i:2 * (i + m) + 1]
+            q = (t_s - self._tau) + self._plan.query_offsets[2 * i:2 * (i + m) + 1]
             with np.errstate(all="ignore"):
                 zd = buf.interp_z(q)[lc.stage_time]
         io, e = self._io, buf.end
         io[0:8] = (*x, cw, cq, t_s, t_end)
         if lc.kernel is not None:
             ks = lc.kernel(
-                lc.ctx, self._io_addr, self._plan[7] + 8 * i, n - i,
+                lc.ctx, self._io_addr, self._plan.knot_address + 8 * i, n - i,
                 None if zd is None else compiled.address(zd), *buf.addresses, e, i0, i > 0)
         else:
-            ks = compiled.linear_chunk_numpy(lc, lc.limit, io, self._plan[5][i:], n - i, zd,
-                                             buf.T, buf.H, e, i0, i > 0)
+            ks = compiled.linear_chunk_numpy(lc, lc.limit, io, self._plan.knot_offsets[i:],
+                                             n - i, zd, buf.T, buf.H, e, i0, i > 0)
         buf.end = e + ks
         z, w, th, qk, finite = io[8:13].tolist()
         x = (z, w, th, qk)
