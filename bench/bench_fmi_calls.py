@@ -24,7 +24,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import os
 import shutil
 import sys
 import time
@@ -38,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_step import measure_unit  # noqa: E402
+from bench_step import _load, measure_unit  # noqa: E402
 from fmpy.fmi2 import fmi2ValueReference  # noqa: E402
 
 #: (FMU, calls per step): (label, FMI type, variable names, direction)
@@ -118,14 +117,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--number", type=int, default=2000)
     p.add_argument("--repeat", type=int, default=7)
     args = p.parse_args(argv)
-    load0 = "%.2f %.2f %.2f" % os.getloadavg()
+    load0 = _load()
     units, cpu_units = measure_unit(), measure_unit(clock=time.thread_time)
     res = time_calls(args.fmu_dir, args.number, args.repeat)
     units += measure_unit()
     cpu_units += measure_unit(clock=time.thread_time)
     unit, cpu_unit = float(np.median(units)), float(np.median(cpu_units))
     print(f"FMUs {args.fmu_dir}; load average {load0} at start, "
-          f"{'%.2f %.2f %.2f' % os.getloadavg()} at end; unit {unit * 1e6:.2f} us wall, "
+          f"{_load()} at end; unit {unit * 1e6:.2f} us wall, "
           f"{cpu_unit * 1e6:.2f} us thread CPU")
     total = total_cpu = total_old = 0.0
     print(f"  {'':14s} {'':40s} {'as the master calls':>28s}; CPU units; fmpy's handle")

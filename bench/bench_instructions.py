@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import platform
 import re
 import shutil
 import subprocess
@@ -97,6 +98,12 @@ print("UNITS", report.summary["run"]["steps_done"])
 '''.replace("WARMUP", str(WARMUP))
 
 
+def numpy_version() -> str:
+    """The numpy of the interpreter the children run (this one), without importing it here."""
+    from importlib.metadata import version
+    return version("numpy")
+
+
 def toggle_library(where: Path) -> Path:
     """Compile the callgrind toggle helper into ``where``; RuntimeError if it cannot."""
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
@@ -158,7 +165,10 @@ def main(argv: list[str] | None = None) -> int:
         except RuntimeError as exc:
             print(f"bench_instructions: {exc}", file=sys.stderr)
             return 1
-    print(f"tree {tree}, FMUs {fmu_dir}; callgrind instructions (Ir)")
+    vg = subprocess.run(["valgrind", "--version"], capture_output=True, text=True).stdout.strip()
+    print(f"tree {tree}, FMUs {fmu_dir}; callgrind instructions (Ir); {platform.machine()}, "
+          f"Python {platform.python_version()}, numpy {numpy_version()}, {vg} (the counts "
+          "depend on these versions, not on the load)")
     for f, v in res.items():
         per = "per controller sample" if f == "controller" else "per co-simulation step"
         print(f"  {f:18s} {v / 1e3:9.1f}k {per}")
